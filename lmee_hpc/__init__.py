@@ -1,0 +1,11 @@
+"""lmee_hpc: electromechanics of liquid-metal-embedded elastomers, as a batch HPC service.
+
+Layers (each a subpackage): ``spec`` (typed inputs), ``geometry`` (droplet centres, graphs, γ),
+``mesh`` (gmsh → DOLFINx), ``physics`` (mechanics, electrostatics, load stepping), ``pipeline``
+(one run), ``store`` (SQL + HDF5, queue), ``worker``, ``report``, ``cli``.
+"""
+
+__version__ = "0.1.0"
+
+#: Version of the result record layout; part of every run's identity hash.
+RESULT_FORMAT_VERSION = 1

@@ -1,0 +1,236 @@
+"""Typed description of one scene: geometry family, material, loading, mesh, solver, outputs.
+
+Conventions (DESIGN.md §2–§3):
+
+* Lengths inside a geometry are in units of the droplet radius R; R itself is in metres
+  (``radius``). The stretch axis is x; the end faces x = 0 and x = L are grips and electrodes.
+* Angles are in degrees, measured from the stretch axis x.
+* Link spacing is ℓ = k·R; linked droplets overlap only for k < 2 (neck radius a = R√(1 − k²/4)).
+
+Every model is frozen and forbids unknown keys, so a typo fails when the spec is read, with the
+field's path in the message.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Annotated, Literal, Union
+
+from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
+
+
+class Strict(BaseModel):
+    """Base of every spec model: frozen, unknown keys rejected."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True, validate_default=True)
+
+
+def _touching(k: float, name: str = "k") -> float:
+    if not 0.0 < k < 2.0:
+        raise ValueError(
+            f"{name} = {k}: linked droplets must overlap, 0 < {name} < 2 "
+            f"(spacing ℓ = {name}·R; at {name} ≥ 2 neighbours do not touch)")
+    return k
+
+
+Spacing = Annotated[float, Field(description="link spacing ℓ/R; 0 < k < 2 (overlapping droplets)")]
+AngleDeg = Annotated[float, Field(description="angle from the stretch axis x, degrees")]
+
+
+class _Geometry(Strict):
+    radius: float = Field(1e-3, gt=0, description="droplet radius R, m")
+    margin: float = Field(3.0, ge=0.5, le=50,
+                          description="elastomer margin around the droplets on the lateral faces, in R")
+    a_min: float = Field(0.1, ge=0, lt=1,
+                         description="smallest allowed neck radius between droplets that are not "
+                                     "linked by the family (near-tangent rule), in R")
+    g_min: float = Field(0.1, ge=0, lt=1,
+                         description="smallest allowed gap between droplets that are not linked "
+                                     "by the family (near-tangent rule), in R")
+
+
+class CylinderGeometry(_Geometry):
+    """One straight LM cylinder of radius r along x through the whole box (the Pouillet reference)."""
+
+    family: Literal["cylinder"] = "cylinder"
+    r: float = Field(0.5, gt=0, le=5, description="cylinder radius r/R")
+    length: float = Field(6.0, gt=0, le=1000, description="box length L/R")
+
+
+class LinearGeometry(_Geometry):
+    """Straight chain: centres (i·ℓ, 0, 0), i = 0…n; the end droplets are cut by the end faces."""
+
+    family: Literal["linear"] = "linear"
+    k: Spacing = 1.7
+    n: int = Field(4, ge=1, le=10000, description="number of links")
+
+    _k = field_validator("k")(classmethod(lambda cls, v: _touching(v)))
+
+
+class SawtoothGeometry(_Geometry):
+    """Zig-zag: centres (i·ℓcosθ, (i mod 2)·ℓ sinθ, 0), i = 0…n. Family γ = cot θ."""
+
+    family: Literal["sawtooth"] = "sawtooth"
+    k: Spacing = 1.7
+    theta: AngleDeg = Field(40.0, gt=0, lt=90)
+    n: int = Field(4, ge=1, le=10000, description="number of links")
+
+    _k = field_validator("k")(classmethod(lambda cls, v: _touching(v)))
+
+
+class HorseshoeGeometry(_Geometry):
+    """Meander of half-periods (ℓ₂, θ₂), (ℓ₁, 180° − θ₁), (ℓ₂, 0°), (ℓ₂, −θ₂), alternate halves
+    mirrored in y. Family γ = (−ℓ₁cosθ₁ + 2ℓ₂cosθ₂ + ℓ₂)/(ℓ₁sinθ₁ + ℓ₂sinθ₂)."""
+
+    family: Literal["horseshoe"] = "horseshoe"
+    k1: Spacing = 1.7
+    k2: Spacing = 1.7
+    theta1: AngleDeg = Field(90.0, ge=0, le=180)
+    theta2: AngleDeg = Field(80.0, ge=0, lt=90)
+    periods: int = Field(1, ge=1, le=1000, description="number of full periods (two half-periods)")
+
+    _k1 = field_validator("k1")(classmethod(lambda cls, v: _touching(v, "k1")))
+    _k2 = field_validator("k2")(classmethod(lambda cls, v: _touching(v, "k2")))
+
+
+class RectangularGeometry(_Geometry):
+    """Square wave: m links along +y, p along +x, m along −y, p along +x, per period. γ = p/m."""
+
+    family: Literal["rectangular"] = "rectangular"
+    k: Spacing = 1.7
+    m: int = Field(2, ge=1, le=1000, description="links per vertical leg")
+    p: int = Field(2, ge=1, le=1000, description="links per horizontal leg")
+    periods: int = Field(1, ge=1, le=1000)
+
+    _k = field_validator("k")(classmethod(lambda cls, v: _touching(v)))
+
+
+class _Branched(_Geometry):
+    k: Spacing = 1.7
+    theta: AngleDeg = Field(45.0, gt=0, lt=90)
+    n: int = Field(2, ge=1, le=10000, description="number of junction-to-junction cells")
+
+    _k = field_validator("k")(classmethod(lambda cls, v: _touching(v)))
+
+
+class DiamondGeometry(_Branched):
+    """Junctions (2j·ℓcosθ, 0, 0) joined through two branch droplets at ±ℓ sinθ in y. γ = cot θ."""
+
+    family: Literal["diamond"] = "diamond"
+
+
+class TetrahedralGeometry(_Branched):
+    """As diamond with three branch droplets at 120° around the x axis. γ = cot θ."""
+
+    family: Literal["tetrahedral"] = "tetrahedral"
+
+
+class PentahedralGeometry(_Branched):
+    """As diamond with four branch droplets at 90° around the x axis. γ = cot θ."""
+
+    family: Literal["pentahedral"] = "pentahedral"
+
+
+class CustomGeometry(_Geometry):
+    """Explicit droplet centres (and optional radii) in units of R. The box spans the centres'
+    x range (the outermost droplets are cut by the end faces) unless ``length`` is given."""
+
+    family: Literal["custom"] = "custom"
+    centres: list[tuple[float, float, float]] = Field(
+        ..., min_length=1, description="droplet centres (x, y, z), in R")
+    radii: list[float] | None = Field(None, description="droplet radii in R (default all 1)")
+    length: float | None = Field(None, gt=0, description="box length L/R (default: x range of centres)")
+
+    @model_validator(mode="after")
+    def _radii_match(self):
+        if self.radii is not None:
+            if len(self.radii) != len(self.centres):
+                raise ValueError(f"radii has {len(self.radii)} entries but centres has "
+                                 f"{len(self.centres)}")
+            if any(not (r > 0 and math.isfinite(r)) for r in self.radii):
+                raise ValueError("radii must all be positive and finite")
+        for c in self.centres:
+            if not all(math.isfinite(v) for v in c):
+                raise ValueError(f"centre {c} is not finite")
+        return self
+
+
+#: Deterministic families. The job layer extends this union (random clusters).
+DETERMINISTIC_GEOMETRIES = (CylinderGeometry, LinearGeometry, SawtoothGeometry, HorseshoeGeometry,
+                            RectangularGeometry, DiamondGeometry, TetrahedralGeometry,
+                            PentahedralGeometry, CustomGeometry)
+
+Geometry = Annotated[
+    Union[CylinderGeometry, LinearGeometry, SawtoothGeometry, HorseshoeGeometry,
+          RectangularGeometry, DiamondGeometry, TetrahedralGeometry, PentahedralGeometry,
+          CustomGeometry],
+    Field(discriminator="family"),
+]
+
+
+class Material(Strict):
+    mu: float = Field(1.0e5, gt=0, le=1e12, description="elastomer shear modulus μ, Pa")
+    lm_ratio: float = Field(1e-4, gt=0, le=1e-1,
+                            description="liquid-metal shear modulus as a fraction of μ (soft-solid "
+                                        "model of the hydrostatic fluid; results converge as → 0)")
+    sigma: float = Field(3.4e6, gt=0, description="liquid-metal conductivity σ, S/m (EGaIn 3.4e6)")
+
+
+class Loading(Strict):
+    lambda_max: float = Field(2.0, gt=0, le=10, description="final stretch λ_max (1 = unloaded)")
+    steps: int = Field(10, ge=1, le=10000, description="load steps from λ = 1 to λ_max (the "
+                                                       "reported curve points)")
+    min_increment: float = Field(1e-4, gt=0, description="smallest Δλ adaptive cut-back may reach "
+                                                          "before the run fails NEWTON_DIVERGED")
+    max_cutbacks: int = Field(12, ge=0, le=50, description="Δλ halvings allowed within one step")
+
+    @field_validator("lambda_max")
+    @classmethod
+    def _finite(cls, v):
+        if not math.isfinite(v):
+            raise ValueError("lambda_max must be finite")
+        return v
+
+
+class MeshOptions(Strict):
+    h: float = Field(0.3, gt=0, le=5, description="element size at liquid-metal surfaces, in R")
+    h_far: float = Field(1.0, gt=0, le=20, description="element size far from the droplets, in R")
+    neck_refinement: float = Field(0.5, gt=0, le=1,
+                                   description="element size at necks as a fraction of h (also "
+                                               "capped at half the neck radius)")
+    symmetry: Literal["auto", "none"] = Field(
+        "auto", description="'auto': mesh only the irreducible part of mirror-symmetric scenes")
+    order: int = Field(1, ge=1, le=2, description="geometric order of the mesh (1: straight tets)")
+
+
+class SolverOptions(Strict):
+    mechanics: Literal["auto", "direct", "iterative"] = Field(
+        "auto", description="linear solver of each Newton step: MUMPS LU, or Krylov with a block "
+                            "preconditioner; 'auto' picks by problem size")
+    newton_rtol: float = Field(1e-9, gt=0, lt=1, description="Newton relative residual tolerance")
+    newton_atol: float = Field(1e-11, gt=0, lt=1,
+                               description="Newton absolute residual tolerance, dimensionless "
+                                           "(scaled by μR²)")
+    newton_max_it: int = Field(25, ge=1, le=200)
+    electro_rtol: float = Field(1e-10, gt=0, lt=1, description="CG relative tolerance")
+    electro_degree: int = Field(2, ge=1, le=3, description="Lagrange degree of the potential")
+    quadrature_degree: int = Field(4, ge=1, le=12, description="quadrature degree of the "
+                                                               "hyperelastic forms")
+    timeout_s: float | None = Field(None, gt=0, description="wall-time budget of one run, s")
+
+
+class Outputs(Strict):
+    fields: bool = Field(False, description="store displacement, pressure and potential fields "
+                                            "(HDF5) at λ_max")
+    curves: bool = Field(True, description="store the resistance/stress curve per step")
+
+
+class SceneSpec(Strict):
+    """Everything one run needs. ``geometry.family`` selects the droplet family."""
+
+    geometry: Geometry
+    material: Material = Material()
+    loading: Loading = Loading()
+    mesh: MeshOptions = MeshOptions()
+    solver: SolverOptions = SolverOptions()
+    outputs: Outputs = Outputs()

@@ -1,0 +1,27 @@
+#!/usr/bin/env bash
+# Install (as root: scripts/setup.sh --test), start the test services, run the whole test suite:
+# serially, then the MPI-marked physics tests again on 2 ranks.
+#
+#   scripts/test.sh                 # everything
+#   scripts/test.sh tests/physics   # extra arguments go to the serial pytest call
+set -euo pipefail
+cd "$(dirname "$0")/.."
+bash scripts/setup.sh --test
+export OMPI_ALLOW_RUN_AS_ROOT=1 OMPI_ALLOW_RUN_AS_ROOT_CONFIRM=1
+export OPENBLAS_NUM_THREADS=1 OMP_NUM_THREADS=1 PYTHONDONTWRITEBYTECODE=1
+# Services the tests use (PostgreSQL, Slurm) are started by scripts/test-services.sh when this runs
+# as root; it prints the environment (LMEE_TEST_PG_URL, ...) to use. Without root those tests skip.
+if [ -f scripts/test-services.sh ]; then
+  eval "$(bash scripts/test-services.sh)"
+fi
+py=.venv/bin/python
+status=0
+"$py" -m pytest -q -ra "$@" || status=$?
+[ $status = 5 ] && status=0   # "no tests ran" (a filtered call) is not a failure
+if [ $status = 0 ] && [ $# = 0 ]; then
+  echo "== MPI: physics tests on 2 ranks =="
+  mpirun -n 2 --bind-to core --mca btl self,vader,sm "$py" -m pytest -q -m mpi -p no:cacheprovider \
+      tests/physics tests/mesh || status=$?
+  [ $status = 5 ] && status=0
+fi
+exit $status

@@ -1,0 +1,34 @@
+"""Shared fixtures. Physics tests marked ``mpi`` run again under ``mpirun -n 2`` (scripts/test.sh)."""
+
+from __future__ import annotations
+
+import os
+
+import pytest
+
+
+def _world_size() -> int:
+    try:
+        from mpi4py import MPI
+    except ImportError:  # pragma: no cover - mpi4py is part of the required stack
+        return 1
+    return MPI.COMM_WORLD.size
+
+
+@pytest.fixture(scope="session")
+def comm():
+    from mpi4py import MPI
+    return MPI.COMM_WORLD
+
+
+def pytest_collection_modifyitems(config, items):
+    if _world_size() > 1:
+        skip = pytest.mark.skip(reason="serial-only test (running under mpirun)")
+        for item in items:
+            if "mpi" not in item.keywords:
+                item.add_marker(skip)
+
+
+def pytest_configure(config):
+    config.addinivalue_line("markers", "mpi: physics test that must also pass on 2 MPI ranks")
+    os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
