@@ -1,0 +1,27 @@
+"""The ``lmee`` command line (Typer). Commands are thin; heavy imports live inside their bodies,
+so ``lmee status`` and ``lmee query`` never load MPI, PETSc or DOLFINx.
+
+Exit codes:
+
+=====  =========================================================================
+0      success
+1      runs ended FAILED or CANCELLED (``lmee run``), or a worker error
+2      usage error, invalid job spec or invalid ``--where`` expression
+3      database error: unreachable, or a schema version other than this lmee's
+4      a job or run reference matched nothing
+143    the worker was stopped by SIGTERM/SIGINT (its run went back to the queue)
+=====  =========================================================================
+"""
+
+from __future__ import annotations
+
+
+def main() -> None:
+    """Entry point of the ``lmee`` console script."""
+    from .app import app
+    from . import commands, inspect, report  # noqa: F401 - registers the commands
+
+    app()
+
+
+__all__ = ["main"]

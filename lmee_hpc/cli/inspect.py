@@ -1,0 +1,99 @@
+"""``status`` and ``query``: read-only, fast, and free of MPI/PETSc/DOLFINx imports."""
+
+from __future__ import annotations
+
+import time
+from typing import Annotated
+
+import typer
+
+from .app import (DbOpt, FormatOpt, JobOpt, app, emit, handle_errors, print_json, split_columns)
+
+
+@app.command()
+@handle_errors
+def status(db: DbOpt = None, job: JobOpt = None,
+           running: Annotated[bool, typer.Option("--running", "-r",
+                                                 help="also list running runs")] = False,
+           format: FormatOpt = "table") -> None:
+    """Runs per job and state (queued / running / done / failed / cancelled)."""
+    from ..store import open_store
+    from ..store.queue import job_counts, resolve_jobs
+    from ..store.queue import running as running_runs
+
+    store = open_store(db, create=False)
+    try:
+        ids = None
+        if job:
+            with store.read() as s:
+                ids = resolve_jobs(s, job)
+        rows = job_counts(store, ids)
+        live = running_runs(store) if running else []
+    finally:
+        store.dispose()
+    for r in rows:
+        r["created"] = time.strftime("%Y-%m-%d %H:%M", time.localtime(r["created_at"]))
+    cols = ["job_id", "name", "family", "created", "total", "QUEUED", "RUNNING", "DONE",
+            "FAILED", "CANCELLED"]
+    if format == "json":
+        print_json({"database": store.masked_url(), "jobs": rows, "running": live})
+        return
+    if format == "table":
+        typer.echo(f"database {store.masked_url()}")
+    emit(rows, cols, format, cols)
+    if running and format == "table":
+        typer.echo("")
+        if live:
+            for r in live:
+                r["progress"] = (f"{r['step']}/{r['steps']} λ={r['lam']:.3f}"
+                                 if r["step"] is not None else "-")
+            emit(live, ["run_id", "family", "worker", "attempt", "progress", "elapsed_s",
+                        "heartbeat_age_s", "lease_left_s"], "table", [])
+        else:
+            typer.echo("no run is running")
+
+
+@app.command()
+@handle_errors
+def query(db: DbOpt = None, job: JobOpt = None,
+          family: Annotated[list[str] | None, typer.Option("--family", help="repeatable")] = None,
+          state: Annotated[list[str] | None, typer.Option(
+              "--state", help="QUEUED, RUNNING, DONE, FAILED, CANCELLED; repeatable")] = None,
+          where: Annotated[str | None, typer.Option(
+              "--where", "-w", help='filter, e.g. "gamma < 2 and (k >= 1.7 or state == \'FAILED\')"')]
+          = None,
+          columns: Annotated[str | None, typer.Option(
+              "--columns", "-c", help="comma-separated keys (result columns or parameter names)")]
+          = None,
+          format: FormatOpt = "table",
+          curves: Annotated[bool, typer.Option("--curves", help="curve points (lambda, dR, "
+                                               "stress, …) instead of one row per run")] = False,
+          stats: Annotated[bool, typer.Option("--stats", help="mean, std, sem, 95 % interval and "
+                                              "count per parameter point (seeds pooled)")] = False,
+          limit: Annotated[int | None, typer.Option("--limit", min=1)] = None) -> None:
+    """Results of runs, filtered in SQL by --job/--family/--state/--where."""
+    from ..store import open_store
+    from ..store import query as q
+
+    if state:
+        bad = [s for s in state if s.upper() not in ("QUEUED", "RUNNING", "DONE", "FAILED",
+                                                      "CANCELLED")]
+        if bad:
+            raise typer.BadParameter(f"unknown state {bad[0]!r}", param_hint="--state")
+    cols = split_columns(columns)
+    store = open_store(db, create=False)
+    try:
+        if curves:
+            rows = q.curve_rows(store, job or [], family or [], state or [], where)
+            emit(rows, cols, format, ["run_id", "params", "step", "lambda", "dR", "stress"])
+            return
+        rows = q.query_rows(store, job or [], family or [], state or [], where, limit)
+    finally:
+        store.dispose()
+    if stats:
+        srows = q.stats(rows, cols)
+        base = ["job", "family", "params"]
+        stat_cols = [k for k in (srows[0] if srows else {}) if k not in base + ["job_id"]]
+        emit(srows, None, format, base + stat_cols)
+        return
+    emit(rows, cols, format, q.DEFAULT_TABLE_COLUMNS)

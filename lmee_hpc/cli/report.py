@@ -1,0 +1,1 @@
+"""report commands (placeholder until written)."""

@@ -1,0 +1,223 @@
+"""Engine and schema checks: SQLite (default, ``sqlite:///lmee.db``) or PostgreSQL by URL.
+
+SQLite connections get ``journal_mode=WAL``, ``busy_timeout`` and ``foreign_keys=ON`` in a connect
+hook; write transactions start with ``BEGIN IMMEDIATE`` (so two workers never both read "queued"
+and then both write). PostgreSQL URLs use psycopg 3: ``postgresql+psycopg://user:pw@host/db``
+(``postgresql://`` is rewritten to that).
+"""
+
+from __future__ import annotations
+
+import os
+import re
+from contextlib import contextmanager
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Iterator
+
+from sqlalchemy import Engine, create_engine, event, inspect, select
+from sqlalchemy.engine import make_url
+from sqlalchemy.exc import ArgumentError
+from sqlalchemy.orm import Session, sessionmaker
+
+from .models import SCHEMA_VERSION, Base, Meta
+
+DEFAULT_URL = "sqlite:///lmee.db"
+BUSY_TIMEOUT_MS = 60000
+
+
+class StoreError(Exception):
+    """The database cannot be used: bad URL, unreachable, or a schema from another version."""
+
+    exit_code = 3
+
+
+class SchemaMismatch(StoreError):
+    """The database was written by an older or newer lmee schema."""
+
+
+def resolve_url(url: str | None = None) -> str:
+    """The database URL: ``url``, else ``$LMEE_DB``, else ``sqlite:///lmee.db``."""
+    url = url or os.environ.get("LMEE_DB") or DEFAULT_URL
+    if "://" not in url:  # a bare file name
+        url = f"sqlite:///{url}"
+    if url.startswith("postgresql://") or url.startswith("postgres://"):
+        url = "postgresql+psycopg://" + url.split("://", 1)[1]
+    return url
+
+
+def mask_url(url: str) -> str:
+    """The URL with its password replaced by ``***`` (for every message that shows it)."""
+    try:
+        return make_url(url).render_as_string(hide_password=True)
+    except ArgumentError:
+        return re.sub(r"(://[^:/@]*:)[^@]*@", r"\1***@", url)
+
+
+def mask_text(text: str, url: str) -> str:
+    """Remove the password of ``url`` from any text (error messages of drivers)."""
+    try:
+        pw = make_url(url).password
+    except ArgumentError:
+        pw = None
+    if pw:
+        text = text.replace(str(pw), "***")
+    return text.replace(url, mask_url(url))
+
+
+def _sqlite_hooks(engine: Engine) -> None:
+    @event.listens_for(engine, "connect")
+    def _connect(dbapi_conn, _record):
+        # Let SQLAlchemy emit BEGIN itself (pysqlite's implicit BEGIN is DEFERRED).
+        dbapi_conn.isolation_level = None
+        cur = dbapi_conn.cursor()
+        cur.execute(f"PRAGMA busy_timeout={BUSY_TIMEOUT_MS}")
+        cur.execute("PRAGMA journal_mode=WAL")
+        cur.execute("PRAGMA synchronous=NORMAL")
+        cur.execute("PRAGMA foreign_keys=ON")
+        cur.close()
+
+    @event.listens_for(engine, "begin")
+    def _begin(conn):
+        mode = conn.get_execution_options().get("lmee_begin", "DEFERRED")
+        conn.exec_driver_sql(f"BEGIN {mode}")
+
+
+def make_engine(url: str | None = None, echo: bool = False) -> Engine:
+    """Create the engine for ``url`` (see :func:`resolve_url`). No connection is opened yet."""
+    url = resolve_url(url)
+    try:
+        u = make_url(url)
+    except ArgumentError:
+        raise StoreError(f"not a database URL: {mask_url(url)}") from None
+    if u.get_backend_name() == "sqlite":
+        if u.database and u.database != ":memory:":
+            parent = Path(u.database).expanduser().resolve().parent
+            if not parent.is_dir():
+                raise StoreError(f"folder of the database does not exist: {parent}")
+        engine = create_engine(url, echo=echo, connect_args={"check_same_thread": False,
+                                                             "timeout": BUSY_TIMEOUT_MS / 1000})
+        _sqlite_hooks(engine)
+    elif u.get_backend_name() == "postgresql":
+        engine = create_engine(url, echo=echo, pool_pre_ping=True, pool_size=2, max_overflow=4)
+    else:
+        raise StoreError(f"unsupported database {u.get_backend_name()!r} (sqlite or postgresql)")
+    return engine
+
+
+@dataclass
+class Store:
+    """An open database: the engine, a session factory and the results root (HDF5, logs)."""
+
+    engine: Engine
+    url: str
+    results_root: Path
+
+    @property
+    def dialect(self) -> str:
+        return self.engine.dialect.name
+
+    @contextmanager
+    def read(self) -> Iterator[Session]:
+        """A read-only session (deferred transaction)."""
+        with Session(self.engine) as s:
+            yield s
+
+    @contextmanager
+    def write(self) -> Iterator[Session]:
+        """A write transaction (``BEGIN IMMEDIATE`` on SQLite), committed on exit."""
+        bind = self.engine.execution_options(lmee_begin="IMMEDIATE") \
+            if self.dialect == "sqlite" else self.engine
+        with sessionmaker(bind)() as s, s.begin():
+            yield s
+
+    def masked_url(self) -> str:
+        return mask_url(self.url)
+
+    def dispose(self) -> None:
+        self.engine.dispose()
+
+
+def default_results_root(url: str) -> Path:
+    """``$LMEE_RESULTS``, else ``results/`` beside an SQLite file, else ``./results``."""
+    env = os.environ.get("LMEE_RESULTS")
+    if env:
+        return Path(env).expanduser().resolve()
+    u = make_url(url)
+    if u.get_backend_name() == "sqlite" and u.database and u.database != ":memory:":
+        return Path(u.database).expanduser().resolve().parent / "results"
+    return Path("results").resolve()
+
+
+def open_store(url: str | None = None, results_root: str | Path | None = None,
+               create: bool = True) -> Store:
+    """Open (and on first use create) the database; check its schema version.
+
+    Args:
+        url: database URL (default ``$LMEE_DB`` or ``sqlite:///lmee.db``).
+        results_root: folder of HDF5 files and run logs (default: see
+            :func:`default_results_root`).
+        create: create the tables in an empty database; if False an empty database is an error.
+
+    Raises:
+        SchemaMismatch: the database holds an older or newer schema, or tables that are not ours.
+        StoreError: the database cannot be reached.
+    """
+    from sqlalchemy.exc import OperationalError, SQLAlchemyError
+
+    url = resolve_url(url)
+    u = make_url(url)
+    if (not create and u.get_backend_name() == "sqlite" and u.database
+            and u.database != ":memory:" and not Path(u.database).expanduser().exists()):
+        raise StoreError(f"no database at {mask_url(url)} (submit a job first, or give --db)")
+    engine = make_engine(url)
+    try:
+        with engine.connect() as conn:
+            tables = set(inspect(conn).get_table_names())
+        if not tables:
+            if not create:
+                raise StoreError(f"{mask_url(url)} holds no lmee database (submit a job first)")
+            with sessionmaker(engine.execution_options(lmee_begin="IMMEDIATE"))() as s, \
+                    s.begin():
+                Base.metadata.create_all(s.connection())
+                if s.get(Meta, "schema_version") is None:
+                    s.add(Meta(key="schema_version", value=str(SCHEMA_VERSION)))
+        else:
+            check_schema(engine, url, tables)
+    except OperationalError as exc:
+        engine.dispose()
+        raise StoreError(f"cannot open {mask_url(url)}: "
+                         f"{mask_text(str(exc.orig), url).strip()}") from None
+    except SQLAlchemyError as exc:
+        engine.dispose()
+        raise StoreError(f"database error on {mask_url(url)}: "
+                         f"{mask_text(str(exc), url).splitlines()[0]}") from None
+    root = Path(results_root).resolve() if results_root else default_results_root(url)
+    return Store(engine=engine, url=url, results_root=root)
+
+
+def check_schema(engine: Engine, url: str, tables: set[str] | None = None) -> None:
+    """Refuse a database whose schema version differs from :data:`SCHEMA_VERSION`."""
+    if tables is None:
+        with engine.connect() as conn:
+            tables = set(inspect(conn).get_table_names())
+    if "lmee_meta" not in tables:
+        raise SchemaMismatch(
+            f"{mask_url(url)} has tables but no lmee schema version: it was written by an "
+            f"lmee older than schema version 1, or by another program. Use a new database "
+            f"(--db) or move this one aside.")
+    with Session(engine) as s:
+        row = s.scalar(select(Meta.value).where(Meta.key == "schema_version"))
+    found = int(row) if row is not None and row.isdigit() else None
+    if found == SCHEMA_VERSION:
+        return
+    if found is None:
+        raise SchemaMismatch(f"{mask_url(url)}: unreadable schema version {row!r}")
+    if found < SCHEMA_VERSION:
+        raise SchemaMismatch(
+            f"{mask_url(url)} uses schema version {found}, older than this lmee "
+            f"(schema {SCHEMA_VERSION}). Results from it stay readable with the lmee that wrote "
+            f"it; for new work use a new database (--db), or move this one aside.")
+    raise SchemaMismatch(
+        f"{mask_url(url)} uses schema version {found}, newer than this lmee (schema "
+        f"{SCHEMA_VERSION}): upgrade lmee_hpc to use it.")

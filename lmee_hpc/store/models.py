@@ -1,0 +1,152 @@
+"""SQL tables of the job service (SQLAlchemy 2.0 typed models).
+
+Times are Unix epoch seconds (float, UTC) taken from the clock of the process that writes them;
+leases compare against the claiming worker's clock, so worker hosts need synchronised clocks (NTP).
+Resistances are in ohm, stresses in Pa, lengths in m unless a column name says otherwise.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from sqlalchemy import JSON, Boolean, Float, ForeignKey, Index, Integer, String, Text
+from sqlalchemy.orm import DeclarativeBase, Mapped, mapped_column
+
+#: Version of the SQL layout. Bump on every change of a table; older or newer databases are
+#: refused by :func:`lmee_hpc.store.engine.open_store`.
+SCHEMA_VERSION = 1
+
+#: Run states.
+QUEUED, RUNNING, DONE, FAILED, CANCELLED = "QUEUED", "RUNNING", "DONE", "FAILED", "CANCELLED"
+STATES = (QUEUED, RUNNING, DONE, FAILED, CANCELLED)
+FINAL_STATES = (DONE, FAILED, CANCELLED)
+
+
+class Base(DeclarativeBase):
+    type_annotation_map = {dict[str, Any]: JSON, list[Any]: JSON}
+
+
+class Meta(Base):
+    """Key/value facts about the database itself (``schema_version``)."""
+
+    __tablename__ = "lmee_meta"
+    key: Mapped[str] = mapped_column(String(64), primary_key=True)
+    value: Mapped[str] = mapped_column(String(200))
+
+
+class Job(Base):
+    """One submitted job file; its runs are linked through :class:`JobRun`."""
+
+    __tablename__ = "jobs"
+    job_id: Mapped[str] = mapped_column(String(64), primary_key=True)
+    name: Mapped[str] = mapped_column(String(100), index=True)
+    family: Mapped[str] = mapped_column(String(32))
+    spec: Mapped[dict[str, Any]] = mapped_column(JSON)
+    source: Mapped[str | None] = mapped_column(Text)
+    output_dir: Mapped[str | None] = mapped_column(Text)
+    swept: Mapped[list[Any]] = mapped_column(JSON)         # names of the varied parameters
+    param_keys: Mapped[list[Any]] = mapped_column(JSON)    # every key of the runs' params
+    n_runs: Mapped[int] = mapped_column(Integer)
+    max_attempts: Mapped[int] = mapped_column(Integer)
+    created_at: Mapped[float] = mapped_column(Float)
+
+
+class Run(Base):
+    """One scene to solve, identified by the hash of its canonical spec."""
+
+    __tablename__ = "runs"
+    run_id: Mapped[str] = mapped_column(String(64), primary_key=True)
+    seq: Mapped[int] = mapped_column(Integer, index=True)  # claim order (submission order)
+    job_id: Mapped[str] = mapped_column(ForeignKey("jobs.job_id"))  # first job that asked for it
+    family: Mapped[str] = mapped_column(String(32), index=True)
+    scene: Mapped[str] = mapped_column(Text)                # canonical scene JSON
+    params: Mapped[dict[str, Any]] = mapped_column(JSON)
+    output_dir: Mapped[str | None] = mapped_column(Text)
+    state: Mapped[str] = mapped_column(String(16), default=QUEUED)
+    attempts: Mapped[int] = mapped_column(Integer, default=0)
+    max_attempts: Mapped[int] = mapped_column(Integer, default=3)
+    worker: Mapped[str | None] = mapped_column(String(200))
+    claim_token: Mapped[str | None] = mapped_column(String(32))
+    lease_expires_at: Mapped[float | None] = mapped_column(Float)
+    created_at: Mapped[float] = mapped_column(Float)
+    claimed_at: Mapped[float | None] = mapped_column(Float)
+    heartbeat_at: Mapped[float | None] = mapped_column(Float)
+    finished_at: Mapped[float | None] = mapped_column(Float)
+    progress_step: Mapped[int | None] = mapped_column(Integer)
+    progress_steps: Mapped[int | None] = mapped_column(Integer)
+    progress_lambda: Mapped[float | None] = mapped_column(Float)
+    failure_class: Mapped[str | None] = mapped_column(String(40))
+    failure_message: Mapped[str | None] = mapped_column(Text)
+    log_path: Mapped[str | None] = mapped_column(Text)
+
+    __table_args__ = (Index("ix_runs_state_seq", "state", "seq"),
+                      Index("ix_runs_state_lease", "state", "lease_expires_at"))
+
+
+class JobRun(Base):
+    """Membership of a run in a job, with the run's parameters as that job names them."""
+
+    __tablename__ = "job_runs"
+    job_id: Mapped[str] = mapped_column(ForeignKey("jobs.job_id", ondelete="CASCADE"),
+                                        primary_key=True)
+    run_id: Mapped[str] = mapped_column(ForeignKey("runs.run_id", ondelete="CASCADE"),
+                                        primary_key=True)
+    position: Mapped[int] = mapped_column(Integer)
+    params: Mapped[dict[str, Any]] = mapped_column(JSON)
+
+    __table_args__ = (Index("ix_job_runs_run", "run_id"),)
+
+
+class Result(Base):
+    """Scalar outputs of a finished run (DESIGN.md §2 "Per-run outputs")."""
+
+    __tablename__ = "results"
+    run_id: Mapped[str] = mapped_column(ForeignKey("runs.run_id", ondelete="CASCADE"),
+                                        primary_key=True)
+    omega0: Mapped[float | None] = mapped_column(Float)           # Ω at λ = 1, ohm
+    omega0_dimless: Mapped[float | None] = mapped_column(Float)   # Ω0·σ·R
+    gauge_factor: Mapped[float | None] = mapped_column(Float, index=True)
+    gauge_fit: Mapped[str | None] = mapped_column(String(200))
+    gamma: Mapped[float | None] = mapped_column(Float, index=True)  # the family's γ
+    gamma_path: Mapped[float | None] = mapped_column(Float)
+    tortuosity: Mapped[float | None] = mapped_column(Float)
+    n_necks: Mapped[int | None] = mapped_column(Integer)
+    n_droplets: Mapped[int | None] = mapped_column(Integer)
+    lambda_max: Mapped[float | None] = mapped_column(Float)
+    dR_at_lambda_max: Mapped[float | None] = mapped_column(Float)
+    secant_at_lambda_max: Mapped[float | None] = mapped_column(Float)
+    error_estimate: Mapped[float | None] = mapped_column(Float)
+    error_method: Mapped[str | None] = mapped_column(String(40))
+    dofs: Mapped[int | None] = mapped_column(Integer)             # total over all fields
+    cells: Mapped[int | None] = mapped_column(Integer)
+    h: Mapped[float | None] = mapped_column(Float)                # element size at LM, in R
+    radius: Mapped[float | None] = mapped_column(Float)           # R, m
+    mu: Mapped[float | None] = mapped_column(Float)               # Pa
+    length: Mapped[float | None] = mapped_column(Float)           # L, m
+    ranks: Mapped[int | None] = mapped_column(Integer)
+    memory_peak_mb: Mapped[float | None] = mapped_column(Float)
+    percolates: Mapped[bool | None] = mapped_column(Boolean)
+    wall_time_s: Mapped[float | None] = mapped_column(Float)
+    timings: Mapped[dict[str, Any]] = mapped_column(JSON)         # s per stage
+    record: Mapped[dict[str, Any]] = mapped_column(JSON)          # the rest of RunResult
+    arrays_path: Mapped[str | None] = mapped_column(Text)         # HDF5 file of this run
+    stored_at: Mapped[float] = mapped_column(Float)
+
+
+class CurvePoint(Base):
+    """One accepted load step of a run."""
+
+    __tablename__ = "curve_points"
+    run_id: Mapped[str] = mapped_column(ForeignKey("runs.run_id", ondelete="CASCADE"),
+                                        primary_key=True)
+    step: Mapped[int] = mapped_column(Integer, primary_key=True)  # 0 = λ = 1
+    lam: Mapped[float] = mapped_column(Float)
+    omega: Mapped[float | None] = mapped_column(Float)            # ohm
+    dR: Mapped[float | None] = mapped_column(Float)               # ΔΩ/Ω0
+    stress: Mapped[float | None] = mapped_column(Float)           # nominal P_xx, Pa
+    stress_dimless: Mapped[float | None] = mapped_column(Float)   # P_xx / μ
+    min_det_f: Mapped[float | None] = mapped_column(Float)
+    lm_volume_change: Mapped[float | None] = mapped_column(Float)
+    newton_iterations: Mapped[int | None] = mapped_column(Integer)
+    cutbacks: Mapped[int | None] = mapped_column(Integer)
+    electro_iterations: Mapped[int | None] = mapped_column(Integer)

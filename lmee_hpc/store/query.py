@@ -1,0 +1,206 @@
+"""Rows for ``lmee query``: runs joined with their job membership and results, filtered in SQL.
+
+Row keys (JSON output; also the ``--columns`` names): see :data:`ROW_KEYS`. ``params`` is the run's
+family and swept parameters as one flat object; ``t_<stage>`` are the stage times in seconds.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from typing import Any, Iterable
+
+from sqlalchemy import Float, String, select
+
+from .engine import Store
+from .models import CurvePoint, Job, JobRun, Result, Run
+from .where import ColumnRef, WhereError, compile_where
+
+#: Result columns (name → SQL column) available in rows and in --where.
+RESULT_COLUMNS = {name: getattr(Result, name) for name in (
+    "omega0", "omega0_dimless", "gauge_factor", "gamma", "gamma_path", "tortuosity", "n_necks",
+    "n_droplets", "lambda_max", "dR_at_lambda_max", "secant_at_lambda_max", "error_estimate",
+    "dofs", "cells", "h", "radius", "mu", "length", "ranks", "memory_peak_mb", "percolates",
+    "wall_time_s")}
+RUN_COLUMNS = {"run_id": Run.run_id, "job_id": JobRun.job_id, "job": Job.name,
+               "family": Run.family, "state": Run.state, "attempts": Run.attempts,
+               "failure_class": Run.failure_class, "failure_message": Run.failure_message,
+               "worker": Run.worker}
+_STR_COLUMNS = {"run_id", "job_id", "job", "family", "state", "failure_class",
+                "failure_message", "worker"}
+
+ROW_KEYS = (["run_id", "job_id", "job", "family", "params", "state", "attempts", "failure_class",
+             "failure_message"] + list(RESULT_COLUMNS) + ["error_method", "arrays_path"])
+
+DEFAULT_TABLE_COLUMNS = ["run_id", "job", "family", "params", "state", "gauge_factor", "gamma",
+                         "dR_at_lambda_max", "wall_time_s"]
+
+STAT_COLUMNS_DEFAULT = ["gauge_factor", "dR_at_lambda_max", "omega0", "gamma_path", "tortuosity"]
+
+
+def _resolver(param_keys: set[str]):
+    def resolve(name: str) -> ColumnRef:
+        if name in RESULT_COLUMNS:
+            kind = "bool" if name == "percolates" else "num"
+            return ColumnRef(RESULT_COLUMNS[name], kind)
+        if name in RUN_COLUMNS:
+            return ColumnRef(RUN_COLUMNS[name], "str" if name in _STR_COLUMNS else "num")
+        key = name[len("params."):] if name.startswith("params.") else name
+        if key in param_keys or name.startswith("params."):
+            def acc(kind: str, key=key):
+                el = JobRun.params[key]
+                return el.as_string() if kind == "str" else (
+                    el.as_boolean() if kind == "bool" else el.as_float())
+            return ColumnRef(json_accessor=acc)
+        known = sorted(RESULT_COLUMNS) + sorted(RUN_COLUMNS)
+        raise WhereError(f"--where: unknown name {name!r}. Columns: {', '.join(known)}; "
+                         f"parameters: {', '.join(sorted(param_keys)) or '(none yet)'} "
+                         f"(also as params.NAME)")
+    return resolve
+
+
+def param_keys(store: Store) -> set[str]:
+    with store.read() as s:
+        keys: set[str] = set()
+        for ks in s.scalars(select(Job.param_keys)):
+            keys.update(ks or [])
+    return keys
+
+
+def _filters(store: Store, session, jobs, families, states, where):
+    from .queue import resolve_jobs
+
+    conds = []
+    if jobs:
+        conds.append(JobRun.job_id.in_(resolve_jobs(session, jobs)))
+    if families:
+        conds.append(Run.family.in_(list(families)))
+    if states:
+        conds.append(Run.state.in_([s.upper() for s in states]))
+    if where:
+        conds.append(compile_where(where, _resolver(param_keys(store))))
+    return conds
+
+
+def _finite(v: Any) -> Any:
+    if isinstance(v, float) and not math.isfinite(v):
+        return None if math.isnan(v) else ("inf" if v > 0 else "-inf")
+    return v
+
+
+def query_rows(store: Store, jobs: Iterable[str] = (), families: Iterable[str] = (),
+               states: Iterable[str] = (), where: str | None = None,
+               limit: int | None = None) -> list[dict[str, Any]]:
+    """Result rows (one per run and job it belongs to), in submission order.
+
+    Raises:
+        WhereError: the ``where`` text is not in the filter grammar.
+        NotFound: a job reference matches nothing.
+    """
+    cols = [JobRun.job_id, Job.name, JobRun.params, Run.run_id, Run.family, Run.state,
+            Run.attempts, Run.failure_class, Run.failure_message, Result.timings,
+            Result.error_method, Result.arrays_path, *RESULT_COLUMNS.values()]
+    with store.read() as s:
+        q = (select(*cols).select_from(JobRun).join(Run, Run.run_id == JobRun.run_id)
+             .join(Job, Job.job_id == JobRun.job_id)
+             .outerjoin(Result, Result.run_id == Run.run_id))
+        for c in _filters(store, s, jobs, families, states, where):
+            q = q.where(c)
+        q = q.order_by(Job.created_at, JobRun.position)
+        if limit:
+            q = q.limit(limit)
+        rows = s.execute(q).all()
+    out = []
+    names = list(RESULT_COLUMNS)
+    for r in rows:
+        d = {"run_id": r[3], "job_id": r[0], "job": r[1], "family": r[4], "params": r[2],
+             "state": r[5], "attempts": r[6], "failure_class": r[7], "failure_message": r[8]}
+        for name, v in zip(names, r[12:]):
+            d[name] = _finite(v)
+        d["error_method"], d["arrays_path"] = r[10], r[11]
+        for stage, t in (r[9] or {}).items():
+            d[f"t_{stage}"] = t
+        out.append(d)
+    return out
+
+
+def curve_rows(store: Store, jobs: Iterable[str] = (), families: Iterable[str] = (),
+               states: Iterable[str] = (), where: str | None = None) -> list[dict[str, Any]]:
+    """Curve points of the selected runs: run_id, job_id, params, step, lambda, dR (ΔΩ/Ω0),
+    omega (ohm), stress (nominal, Pa), stress_dimless (P/μ)."""
+    with store.read() as s:
+        q = (select(JobRun.job_id, JobRun.params, CurvePoint.run_id, CurvePoint.step,
+                    CurvePoint.lam, CurvePoint.dR, CurvePoint.omega, CurvePoint.stress,
+                    CurvePoint.stress_dimless)
+             .select_from(JobRun).join(Run, Run.run_id == JobRun.run_id)
+             .join(Job, Job.job_id == JobRun.job_id)
+             .outerjoin(Result, Result.run_id == Run.run_id)
+             .join(CurvePoint, CurvePoint.run_id == Run.run_id))
+        for c in _filters(store, s, jobs, families, states, where):
+            q = q.where(c)
+        q = q.order_by(Job.created_at, JobRun.position, CurvePoint.step)
+        rows = s.execute(q).all()
+    return [{"run_id": r[2], "job_id": r[0], "params": r[1], "step": r[3], "lambda": r[4],
+             "dR": _finite(r[5]), "omega": _finite(r[6]), "stress": _finite(r[7]),
+             "stress_dimless": _finite(r[8])} for r in rows]
+
+
+# t_{0.975, ν} for the 95 % confidence interval of a mean from ν + 1 samples.
+_T975 = [12.706, 4.303, 3.182, 2.776, 2.571, 2.447, 2.365, 2.306, 2.262, 2.228, 2.201, 2.179,
+         2.160, 2.145, 2.131, 2.120, 2.110, 2.101, 2.093, 2.086, 2.080, 2.074, 2.069, 2.064,
+         2.060, 2.056, 2.052, 2.048, 2.045, 2.042]
+
+
+def t975(dof: int) -> float:
+    """Student t quantile 0.975 for ``dof`` degrees of freedom (normal 1.960 beyond 120)."""
+    if dof <= 0:
+        return math.nan
+    if dof <= len(_T975):
+        return _T975[dof - 1]
+    return 2.000 if dof <= 60 else (1.980 if dof <= 120 else 1.960)
+
+
+def stats(rows: list[dict[str, Any]], columns: list[str] | None = None,
+          group_ignore: Iterable[str] = ("seed",)) -> list[dict[str, Any]]:
+    """Mean, sample std, standard error, 95 % interval and count per parameter point.
+
+    A parameter point is a job, family and the run's params without ``seed`` (the ensemble
+    axis). Only DONE runs with a finite value count.
+    """
+    columns = columns or STAT_COLUMNS_DEFAULT
+    ignore = set(group_ignore)
+    groups: dict[str, dict[str, Any]] = {}
+    for r in rows:
+        if r["state"] != "DONE":
+            continue
+        point = {k: v for k, v in (r["params"] or {}).items() if k not in ignore}
+        key = json.dumps([r["job_id"], r["family"], point], sort_keys=True, default=str)
+        g = groups.setdefault(key, {"job": r["job"], "job_id": r["job_id"], "family": r["family"],
+                                    "params": point, "values": {c: [] for c in columns}})
+        for c in columns:
+            v = r.get(c)
+            if isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v):
+                g["values"][c].append(float(v))
+    out = []
+    for g in groups.values():
+        row = {"job": g["job"], "job_id": g["job_id"], "family": g["family"], "params": g["params"]}
+        for c, vals in g["values"].items():
+            n = len(vals)
+            mean = sum(vals) / n if n else None
+            std = (math.sqrt(sum((v - mean) ** 2 for v in vals) / (n - 1)) if n > 1 else None)
+            sem = std / math.sqrt(n) if std is not None else None
+            half = t975(n - 1) * sem if sem is not None else None
+            row.update({f"{c}_mean": mean, f"{c}_std": std, f"{c}_sem": sem,
+                        f"{c}_ci95_low": mean - half if half is not None else None,
+                        f"{c}_ci95_high": mean + half if half is not None else None,
+                        f"{c}_count": n})
+        out.append(row)
+    return out
+
+
+def known_columns() -> list[str]:
+    return ROW_KEYS
+
+
+__all__ = ["ROW_KEYS", "RESULT_COLUMNS", "RUN_COLUMNS", "curve_rows", "query_rows", "stats",
+           "t975", "WhereError", "Float", "String"]
