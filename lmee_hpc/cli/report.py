@@ -1,1 +1,55 @@
-"""report commands (placeholder until written)."""
+"""``lmee report curves|gamma``: PNG plots and CSV tables from the store."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Annotated
+
+import typer
+
+from .app import DbOpt, JobOpt, app, handle_errors
+
+report_app = typer.Typer(help="PNG plots + CSV tables from stored results.",
+                         no_args_is_help=True)
+app.add_typer(report_app, name="report")
+
+OutOpt = Annotated[Path, typer.Option("--out", "-o", help="output folder")]
+FamilyOpt = Annotated[list[str] | None, typer.Option("--family", help="repeatable")]
+
+
+@report_app.command("curves")
+@handle_errors
+def curves(job: JobOpt = None, out: OutOpt = Path("report"), family: FamilyOpt = None,
+           db: DbOpt = None) -> None:
+    """ΔΩ/Ω0 against λ per job, one curve per run, with the Pouillet line λ² − 1."""
+    from ..report import curves_report
+    from ..store import open_store
+
+    store = open_store(db, create=False)
+    try:
+        files = curves_report(store, job or [], out, family or [])
+    finally:
+        store.dispose()
+    for f in files:
+        typer.echo(f"wrote {f}")
+    if not files:
+        typer.echo("no finished runs to plot", err=True)
+
+
+@report_app.command("gamma")
+@handle_errors
+def gamma(job: JobOpt = None, out: OutOpt = Path("report"), family: FamilyOpt = None,
+          db: DbOpt = None) -> None:
+    """Gauge factor G against γ (mean ± std over seeds where there are seeds)."""
+    from ..report import gamma_report
+    from ..store import open_store
+
+    store = open_store(db, create=False)
+    try:
+        files = gamma_report(store, job or [], out, family or [])
+    finally:
+        store.dispose()
+    for f in files:
+        typer.echo(f"wrote {f}")
+    if not files:
+        typer.echo("no finished runs to plot", err=True)

@@ -77,7 +77,7 @@ def _filters(store: Store, session, jobs, families, states, where):
         conds.append(Run.family.in_(list(families)))
     if states:
         conds.append(Run.state.in_([s.upper() for s in states]))
-    if where:
+    if where is not None:
         conds.append(compile_where(where, _resolver(param_keys(store))))
     return conds
 
