@@ -16,12 +16,17 @@ Exit codes:
 from __future__ import annotations
 
 
+def get_app():
+    """The Typer application with every command registered."""
+    from . import commands, inspect, report  # noqa: F401 - registers the commands
+    from .app import app
+
+    return app
+
+
 def main() -> None:
     """Entry point of the ``lmee`` console script."""
-    from .app import app
-    from . import commands, inspect, report  # noqa: F401 - registers the commands
-
-    app()
+    get_app()()
 
 
-__all__ = ["main"]
+__all__ = ["get_app", "main"]
