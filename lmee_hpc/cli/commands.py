@@ -47,9 +47,16 @@ def _setup_logging(verbose: bool) -> None:
                 rank = f"[{MPI.COMM_WORLD.rank}] "
     except Exception:  # pragma: no cover
         pass
-    logging.basicConfig(level=logging.DEBUG if verbose else logging.INFO, stream=sys.stderr,
-                        format=f"%(asctime)s {rank}%(levelname)s %(message)s",
-                        datefmt="%H:%M:%S")
+    handler = logging.StreamHandler(sys.stderr)
+    handler.setFormatter(logging.Formatter(f"%(asctime)s {rank}%(levelname)s %(message)s",
+                                           datefmt="%H:%M:%S"))
+    # The console shows lmee's own messages and everyone's warnings; each run's log file
+    # (results/logs/<run_id>.log) keeps everything, compiler chatter included.
+    handler.addFilter(lambda r: r.name.startswith("lmee_hpc") or r.levelno >= logging.WARNING
+                      or verbose)
+    root = logging.getLogger()
+    root.addHandler(handler)
+    root.setLevel(logging.DEBUG if verbose else logging.INFO)
 
 
 @app.command()

@@ -139,7 +139,7 @@ class CurvePoint(Base):
     __tablename__ = "curve_points"
     run_id: Mapped[str] = mapped_column(ForeignKey("runs.run_id", ondelete="CASCADE"),
                                         primary_key=True)
-    step: Mapped[int] = mapped_column(Integer, primary_key=True)  # 0 = λ = 1
+    step: Mapped[int] = mapped_column(Integer, primary_key=True)  # 0: reference state λ = 1
     lam: Mapped[float] = mapped_column(Float)
     omega: Mapped[float | None] = mapped_column(Float)            # ohm
     dR: Mapped[float | None] = mapped_column(Float)               # ΔΩ/Ω0

@@ -34,10 +34,21 @@ def result_row(result: "RunResult", arrays_path: str | None) -> dict[str, Any]:
 
 
 def curve_rows(result: "RunResult") -> list[dict[str, Any]]:
-    """One row per accepted load step."""
-    return [dict(step=i, lam=s.lam, omega=_num(s.omega), dR=_num(s.dR), stress=_num(s.stress),
-                 stress_dimless=_num(s.stress_dimless), min_det_f=_num(s.min_det_f),
-                 lm_volume_change=_num(s.lm_volume_change),
-                 newton_iterations=s.newton_iterations, cutbacks=s.cutbacks,
-                 electro_iterations=s.electro_iterations)
-            for i, s in enumerate(result.steps)]
+    """One row per accepted load step; step 0 is always the reference state λ = 1.
+
+    When the pipeline's first record is not at λ = 1, the reference point is added from Ω0
+    (ΔΩ/Ω0 = 0, unloaded: stress 0), which is exact by definition.
+    """
+    rows = []
+    steps = list(result.steps)
+    if not steps or abs(steps[0].lam - 1.0) > 1e-12:
+        rows.append(dict(step=0, lam=1.0, omega=_num(result.omega0), dR=0.0, stress=0.0,
+                         stress_dimless=0.0, min_det_f=1.0, lm_volume_change=0.0,
+                         newton_iterations=0, cutbacks=0, electro_iterations=None))
+    for s in steps:
+        rows.append(dict(step=len(rows), lam=s.lam, omega=_num(s.omega), dR=_num(s.dR),
+                         stress=_num(s.stress), stress_dimless=_num(s.stress_dimless),
+                         min_det_f=_num(s.min_det_f), lm_volume_change=_num(s.lm_volume_change),
+                         newton_iterations=s.newton_iterations, cutbacks=s.cutbacks,
+                         electro_iterations=s.electro_iterations))
+    return rows
