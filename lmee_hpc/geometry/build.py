@@ -33,7 +33,8 @@ from .graph import candidate_pairs, face_contacts, overlap_links, path_stats
 from .nearcontact import resolve_near_contacts
 from .scene import Scene
 
-__all__ = ["build_scene", "check_degenerate", "fibonacci_sphere", "mirror_planes", "scene_box"]
+__all__ = ["build_scene", "check_degenerate", "covered_droplets", "fibonacci_sphere", "mirror_planes",
+           "scene_box"]
 
 #: Tolerance of the mirror-symmetry test and of "centred on an end face", in R.
 MIRROR_TOL = 1e-9
@@ -82,23 +83,39 @@ def check_degenerate(centres: np.ndarray, radii: np.ndarray,
             raise GeometryInvalid(
                 f"{p}: droplets {i} and {j} are degenerate ({what}: centre distance "
                 f"{d[m]:.4g}R); overlap so deep the liquid-metal shape collapses", parameter=p)
-    # A droplet whose surface is covered by others.
+    covered = covered_droplets(centres, radii)
+    if covered:
+        i, cand = covered[0]
+        p = _blame(i, int(cand[0]), intended, default_param)
+        raise GeometryInvalid(
+            f"{p}: droplet {i} lies entirely inside the union of its neighbours "
+            f"{cand.tolist()}; overlap so deep the shape is degenerate", parameter=p)
+
+
+def covered_droplets(centres: np.ndarray, radii: np.ndarray) -> list[tuple[int, np.ndarray]]:
+    """Droplets whose whole surface lies inside other droplets (256-point Fibonacci test).
+
+    Returns:
+        ``(i, neighbours)`` for each such droplet i, with the droplets that overlap it.
+    """
+    centres = np.asarray(centres, dtype=float).reshape(-1, 3)
+    radii = np.asarray(radii, dtype=float).reshape(-1)
+    if len(radii) < 2:
+        return []
     tree = cKDTree(centres)
     net = fibonacci_sphere(_SURFACE_SAMPLES)
     rmax = float(radii.max())
-    nbrs = tree.query_ball_point(centres, radii + rmax)
-    for i, cand in enumerate(nbrs):
+    out = []
+    for i, cand in enumerate(tree.query_ball_point(centres, radii + rmax)):
         cand = np.asarray([j for j in cand if j != i], dtype=np.int64)
-        if len(cand) < 2:
+        cand = cand[np.linalg.norm(centres[cand] - centres[i], axis=1) < radii[cand] + radii[i]]
+        if not len(cand):
             continue
         pts = centres[i] + radii[i] * net
         dd = np.linalg.norm(pts[:, None, :] - centres[cand][None, :, :], axis=2)
         if np.all(np.any(dd < radii[cand][None, :] - MIRROR_TOL, axis=1)):
-            j = int(cand[0])
-            p = _blame(i, j, intended, default_param)
-            raise GeometryInvalid(
-                f"{p}: droplet {i} lies entirely inside the union of its neighbours "
-                f"{cand.tolist()}; overlap so deep the shape is degenerate", parameter=p)
+            out.append((i, cand))
+    return out
 
 
 def mirror_planes(centres: np.ndarray, radii: np.ndarray, tol: float = MIRROR_TOL

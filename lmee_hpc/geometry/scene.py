@@ -44,6 +44,37 @@ class AdjustedPair:
 
 
 @dataclass(frozen=True)
+class NetworkStats:
+    """Connectivity of a random cluster (all placed droplets, before any selection).
+
+    Attributes:
+        centres: (n, 3) centres of every placed droplet, in R.
+        radii: (n,) their radii, in R.
+        phi_target: requested LM volume fraction of the composite region.
+        phi_achieved: LM volume fraction of the composite region, from the exact union volume.
+        spanning: indices of droplets in clusters touching both end faces.
+        backbone: indices of the current-carrying backbone (dead ends and side clusters removed).
+        coordination_number: mean number of overlapping neighbours per droplet (all droplets).
+        coordination_backbone: the same within the backbone (nan if there is none).
+        backbone_fraction: |backbone| / n.
+        rejected: candidate positions rejected during placement (near-tangent, hard core, ...).
+        removed: droplets dropped after placement because others cover them entirely.
+    """
+
+    centres: np.ndarray
+    radii: np.ndarray
+    phi_target: float
+    phi_achieved: float
+    spanning: tuple[int, ...]
+    backbone: tuple[int, ...]
+    coordination_number: float
+    coordination_backbone: float
+    backbone_fraction: float
+    rejected: int = 0
+    removed: int = 0
+
+
+@dataclass(frozen=True)
 class Scene:
     """Droplets in a box, in units of R.
 
@@ -59,6 +90,9 @@ class Scene:
         adjusted: pairs moved by the near-tangent rule.
         mirror: mirror planes of the scene through the box centre-line, subset of ("y", "z"):
             "z" means the scene is invariant under z → −z (plane z = 0), likewise "y".
+        percolates: whether a chain of droplets joins x = 0 to x = L. Only random scenes can be
+            False (a result, not an error); then ``path`` is None.
+        network: connectivity of all placed droplets (random family only), else None.
     """
 
     family: str
@@ -72,6 +106,8 @@ class Scene:
     path: PathStats | None = None
     adjusted: tuple[AdjustedPair, ...] = ()
     mirror: tuple[str, ...] = ()
+    percolates: bool = True
+    network: NetworkStats | None = None
 
     @property
     def length(self) -> float:

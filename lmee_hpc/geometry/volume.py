@@ -162,73 +162,105 @@ def _interval_union_length(a0: np.ndarray, a1: np.ndarray) -> float:
     return float(np.clip(a1 - start, 0.0, None).sum())
 
 
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    return np.stack([a[..., 1] * b[..., 2] - a[..., 2] * b[..., 1],
+                     a[..., 2] * b[..., 0] - a[..., 0] * b[..., 2],
+                     a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]], axis=-1)
+
+
 def _frames(a: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Unit vectors u, v with (u, v, a) right-handed orthonormal, for each row a."""
-    helper = np.where(np.abs(a[:, :1]) < 0.9, [[1.0, 0.0, 0.0]], [[0.0, 1.0, 0.0]])
-    u = np.cross(helper, a)
-    u /= np.linalg.norm(u, axis=1)[:, None]
-    return u, np.cross(a, u)
+    """Unit vectors u, v with (u, v, a) right-handed orthonormal, for each a (last axis)."""
+    helper = np.zeros_like(a)
+    use_x = np.abs(a[..., 0]) < 0.9
+    helper[..., 0] = use_x
+    helper[..., 1] = ~use_x
+    u = _cross(helper, a)
+    u /= np.linalg.norm(u, axis=-1, keepdims=True)
+    return u, _cross(a, u)
 
 
-_CANDIDATES = None
+def _candidate_points(n: int = 128) -> np.ndarray:
+    i = np.arange(n) + 0.5
+    z = 1.0 - 2.0 * i / n
+    phi = math.pi * (1.0 + math.sqrt(5.0)) * i
+    rho = np.sqrt(1.0 - z * z)
+    return np.column_stack([rho * np.cos(phi), rho * np.sin(phi), z])
 
 
-def _candidate_points() -> np.ndarray:
-    global _CANDIDATES  # a constant table, built once
-    if _CANDIDATES is None:
-        n = 128
-        i = np.arange(n) + 0.5
-        z = 1.0 - 2.0 * i / n
-        phi = math.pi * (1.0 + math.sqrt(5.0)) * i
-        rho = np.sqrt(1.0 - z * z)
-        _CANDIDATES = np.column_stack([rho * np.cos(phi), rho * np.sin(phi), z])
-    return _CANDIDATES
+#: Candidate singular points of the monopole form (Fibonacci net).
+_CANDIDATES = _candidate_points()
 
 
-def _exposed_sphere_moments(axes: np.ndarray, t: np.ndarray) -> tuple[float, np.ndarray]:
-    """|Ω| and ∫_Ω n dΩ for Ω = unit sphere minus the caps {n·aₘ > tₘ} (all −1 < tₘ < 1)."""
-    K = len(t)
+def _exposed_sphere_moments(axes: np.ndarray, t: np.ndarray, active: np.ndarray
+                            ) -> tuple[np.ndarray, np.ndarray]:
+    """|Ω| and ∫_Ω n dΩ for Ω = unit sphere minus its caps {n·aₘ > tₘ}, for a batch of spheres.
+
+    Args:
+        axes: (S, K, 3) cap axes; t: (S, K) cap heights; active: (S, K) which caps are real
+            (−1 < t < 1); the others are padding.
+
+    Returns:
+        ``(area, N)``: (S,) exposed solid angles and (S, 3) vector areas.
+    """
+    S, K = t.shape
+    area = np.full(S, 4.0 * math.pi)
+    N = np.zeros((S, 3))
     if K == 0:
-        return 4.0 * math.pi, np.zeros(3)
-    s = np.sqrt(1.0 - t * t)
-    u, v = _frames(axes)
-    dot = axes @ axes.T
-    A = s[:, None] * (u @ axes.T)
-    B = s[:, None] * (v @ axes.T)
-    C = t[None, :] - t[:, None] * dot
-    C[np.arange(K), np.arange(K)] = np.inf
-    k, p0, p1 = _exposed_arcs(A, B, C)
+        return area, N
+    ax = np.where(active[..., None], axes, [0.0, 0.0, 1.0])
+    tt = np.where(active, t, 0.0)
+    s = np.sqrt(1.0 - tt * tt)
+    u, v = _frames(ax)
+    dot = np.einsum("ski,smi->skm", ax, ax)
+    A = s[:, :, None] * np.einsum("ski,smi->skm", u, ax)
+    B = s[:, :, None] * np.einsum("ski,smi->skm", v, ax)
+    C = tt[:, None, :] - tt[:, :, None] * dot
+    diag = np.arange(K)
+    C[:, diag, diag] = np.inf
+    C = np.where(active[:, None, :], C, np.inf)     # padding constraints exclude nothing
+    C = np.where(active[:, :, None], C, -np.inf)    # padding circles are excluded entirely
+    kf, p0, p1 = _exposed_arcs(A.reshape(S * K, K), B.reshape(S * K, K), C.reshape(S * K, K))
+    sph = kf // K
+    tk, sk = tt.reshape(-1)[kf], s.reshape(-1)[kf]
+    ak, uk, vk = ax.reshape(-1, 3)[kf], u.reshape(-1, 3)[kf], v.reshape(-1, 3)[kf]
     # Arcs run with the cap on their left for increasing ψ; Ω lies outside: reverse (−1).
-    tk, sk, ak, uk, vk = t[k], s[k], axes[k], u[k], v[k]
-    N = -0.5 * np.sum(
-        (tk * sk)[:, None] * ((np.cos(p1) - np.cos(p0))[:, None] * vk
-                              - (np.sin(p1) - np.sin(p0))[:, None] * uk)
-        + (sk * sk * (p1 - p0))[:, None] * ak, axis=0)
+    contrib = -0.5 * ((tk * sk)[:, None] * ((np.cos(p1) - np.cos(p0))[:, None] * vk
+                                            - (np.sin(p1) - np.sin(p0))[:, None] * uk)
+                      + (sk * sk * (p1 - p0))[:, None] * ak)
+    for dim in range(3):
+        N[:, dim] = np.bincount(sph, weights=contrib[:, dim], minlength=S)
     # Singular point of the monopole form: the candidate farthest from every circle.
-    cand = _candidate_points()
-    ang = np.arccos(np.clip(cand @ axes.T, -1.0, 1.0))
-    clearance = np.abs(ang - np.arccos(t)[None, :]).min(axis=1)
-    best = int(np.argmax(clearance))
-    sing, q = cand[best], -cand[best]
-    inside = bool(np.all(sing @ axes.T <= t))
-    area = 4.0 * math.pi if inside else 0.0
-    if len(k):
-        h = min(math.pi / 8.0, max(float(clearance[best]), 1e-3))
+    ang = np.arccos(np.clip(np.einsum("pi,ski->spk", _CANDIDATES, ax), -1.0, 1.0))
+    gap = np.where(active[:, None, :], np.abs(ang - np.arccos(tt)[:, None, :]), np.inf)
+    clearance = gap.min(axis=2)
+    best = np.argmax(clearance, axis=1)
+    sing = _CANDIDATES[best]
+    clear = clearance[np.arange(S), best]
+    inside = np.all((np.einsum("si,ski->sk", sing, ax) <= tt) | ~active, axis=1)
+    area = np.where(inside, 4.0 * math.pi, 0.0)
+    if len(kf):
+        h = np.minimum(math.pi / 8.0, np.maximum(clear[sph], 1e-3))
         nsub = np.maximum(np.ceil((p1 - p0) / h).astype(np.int64), 1)
-        arc = np.repeat(np.arange(len(k)), nsub)
+        arc = np.repeat(np.arange(len(kf)), nsub)
         j = np.arange(len(arc)) - np.repeat(np.cumsum(nsub) - nsub, nsub)
         width = ((p1 - p0) / nsub)[arc]
         left = p0[arc] + j * width
         psi = left[:, None] + 0.5 * (_GL_X[None, :] + 1.0) * width[:, None]
         wts = 0.5 * _GL_W[None, :] * width[:, None]
-        kk = k[arc]
-        ta, sa = t[kk][:, None], s[kk][:, None]
-        qa, qu, qv = (axes[kk] @ q)[:, None], (u[kk] @ q)[:, None], (v[kk] @ q)[:, None]
+        q = -sing[sph[arc]]
+        ta, sa = tk[arc][:, None], sk[arc][:, None]
+        qa = np.einsum("ij,ij->i", ak[arc], q)[:, None]
+        qu = np.einsum("ij,ij->i", uk[arc], q)[:, None]
+        qv = np.einsum("ij,ij->i", vk[arc], q)[:, None]
         cos, sin = np.cos(psi), np.sin(psi)
         num = -ta * sa * (sin * qv + cos * qu) + sa * sa * qa
         den = 1.0 + ta * qa + sa * (cos * qu + sin * qv)
-        area -= float(np.sum(wts * num / den))
+        area -= np.bincount(sph[arc], weights=np.sum(wts * num / den, axis=1), minlength=S)
     return area, N
+
+
+#: Bound on S·K² per batch of spheres (memory of the (S, K, K) arrays).
+_BATCH = 400_000
 
 
 def union_volume(centres: np.ndarray, radii: np.ndarray, box_lo, box_hi) -> float:
@@ -249,33 +281,58 @@ def union_volume(centres: np.ndarray, radii: np.ndarray, box_lo, box_hi) -> floa
     lo, hi = np.asarray(box_lo, dtype=float), np.asarray(box_hi, dtype=float)
     if not len(r):
         return 0.0
-    cr = np.unique(np.column_stack([c, r]), axis=0)
-    c, r = cr[:, :3], cr[:, 3]
+    if len(r) > 1:
+        cr = np.unique(np.column_stack([c, r]), axis=0)  # identical balls count once
+        c, r = cr[:, :3], cr[:, 3]
     n = len(r)
     pairs, d = candidate_pairs(c, r)
-    both = np.concatenate([pairs, pairs[:, ::-1]])
-    dd = np.concatenate([d, d])
-    order = np.argsort(both[:, 0], kind="stable")
-    both, dd = both[order], dd[order]
-    starts = np.searchsorted(both[:, 0], np.arange(n + 1))
+    I = np.concatenate([pairs[:, 0], pairs[:, 1]])
+    J = np.concatenate([pairs[:, 1], pairs[:, 0]])
+    D = np.concatenate([d, d])
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t_b = (r[I] ** 2 + D ** 2 - r[J] ** 2) / (2.0 * r[I] * D)
+        a_b = (c[J] - c[I]) / D[:, None]
+    t_b = np.where(D > 0, t_b, np.where(r[I] < r[J], -np.inf, np.inf))
     normals = np.vstack([np.eye(3), -np.eye(3)])
-    heights = np.concatenate([hi, -lo])
+    t_f = (np.concatenate([hi, -lo])[None, :] - c @ normals.T) / r[:, None]
+    # A ball inside another one, or beyond a face, has no exposed surface.
+    excluded = np.any(t_f <= -1.0, axis=1)
+    excluded[I[t_b <= -1.0]] = True
+    keep = (t_b < 1.0) & ~excluded[I]
+    I, t_b, a_b = I[keep], t_b[keep], a_b[keep]
+    order = np.argsort(I, kind="stable")
+    I, t_b, a_b = I[order], t_b[order], a_b[order]
+    count = np.bincount(I, minlength=n)
+    rank = np.arange(len(I)) - (np.cumsum(count) - count)[I]
     vol = 0.0
-    for i in range(n):
-        nb, di = both[starts[i]:starts[i + 1], 1], dd[starts[i]:starts[i + 1]]
-        ri = r[i]
-        with np.errstate(divide="ignore", invalid="ignore"):
-            t_b = (ri * ri + di * di - r[nb] ** 2) / (2.0 * ri * di)
-        t_b = np.where(di > 0, t_b, np.where(ri < r[nb], -np.inf, np.inf))
-        a_b = (c[nb] - c[i]) / np.where(di > 0, di, 1.0)[:, None]
-        t_f = (heights - normals @ c[i]) / ri
-        t = np.concatenate([t_b, t_f])
-        axes = np.vstack([a_b, normals])
-        if np.any(t <= -1.0):
-            continue  # inside another ball, or beyond a face: no exposed surface
-        act = t < 1.0
-        area, N = _exposed_sphere_moments(axes[act], t[act])
-        vol += ri * ri / 3.0 * (float((c[i] - lo) @ N) + ri * area)
+    todo = np.flatnonzero(~excluded)
+    todo = todo[np.argsort(count[todo], kind="stable")]
+    first = 0
+    while first < len(todo):
+        kb = int(count[todo[first]])
+        last = first + 1
+        while last < len(todo):
+            kb_next = int(count[todo[last]])
+            if (last + 1 - first) * (kb_next + 6) ** 2 > _BATCH and last > first:
+                break
+            kb = kb_next
+            last += 1
+        idx = todo[first:last]
+        S, K = len(idx), kb + 6
+        axes = np.zeros((S, K, 3))
+        t = np.ones((S, K))
+        pos = np.full(n, -1)
+        pos[idx] = np.arange(S)
+        sel = pos[I] >= 0
+        axes[pos[I[sel]], rank[sel]] = a_b[sel]
+        t[pos[I[sel]], rank[sel]] = t_b[sel]
+        axes[:, kb:] = normals[None]
+        t[:, kb:] = t_f[idx]
+        active = t < 1.0
+        area, N = _exposed_sphere_moments(axes, t, active)
+        ri = r[idx]
+        vol += float(np.sum(ri * ri / 3.0 * (np.einsum("si,si->s", c[idx] - lo, N) + ri * area)))
+        first = last
     # Faces at box_hi: ⅓·(hi − lo)·area(face ∩ union).
     for axis in range(3):
         off = hi[axis] - c[:, axis]

@@ -160,10 +160,12 @@ DETERMINISTIC_GEOMETRIES = (CylinderGeometry, LinearGeometry, SawtoothGeometry, 
                             RectangularGeometry, DiamondGeometry, TetrahedralGeometry,
                             PentahedralGeometry, CustomGeometry)
 
+from .random import RandomGeometry  # noqa: E402  (subclasses _Geometry above)
+
 Geometry = Annotated[
     Union[CylinderGeometry, LinearGeometry, SawtoothGeometry, HorseshoeGeometry,
           RectangularGeometry, DiamondGeometry, TetrahedralGeometry, PentahedralGeometry,
-          CustomGeometry],
+          CustomGeometry, RandomGeometry],
     Field(discriminator="family"),
 ]
 
