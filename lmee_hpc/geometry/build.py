@@ -195,6 +195,38 @@ def _check_links_touch(c: np.ndarray, r: np.ndarray, layout: Layout) -> None:
             f"{r[i] + r[j]:g}R)", parameter=p)
 
 
+def _near_tangent(c, r, length, layout: Layout, geometry, intended):
+    """The near-tangent rule with the family's links held rigid.
+
+    Droplets centred on an end face first keep their x (the box length stays the family's);
+    if that cannot settle (e.g. a row of accidental near-tangent pairs between two pinned end
+    droplets), the rule runs again with every droplet free and the path is re-placed with its
+    first droplet on x = 0 and its last on x = L. Custom droplets are always free and the box
+    is re-fitted to them.
+    """
+    kw = dict(exempt=set(intended), rigid=layout.links, parameter="a_min")
+    a_min, g_min = geometry.a_min, geometry.g_min
+    if layout.ends is not None:
+        pinned = (np.abs(c[:, 0]) <= MIRROR_TOL) | (np.abs(c[:, 0] - length) <= MIRROR_TOL)
+        try:
+            new, adjusted = resolve_near_contacts(c, r, a_min, g_min, pinned_x=pinned,
+                                                  max_sweeps=100, **kw)
+        except GeometryInvalid:
+            new, adjusted = resolve_near_contacts(c, r, a_min, g_min, **kw)
+            first, last = layout.ends
+            new[:, 0] -= new[first, 0]
+            length = float(new[last, 0])
+            new[[first, last], 0] = 0.0, length
+    else:
+        new, adjusted = resolve_near_contacts(c, r, a_min, g_min, **kw)
+        if adjusted:
+            new, length = _place(Layout(new, r, layout.links, (), layout.family_gamma,
+                                        layout.shape_param, layout.length), geometry.family)
+    if adjusted:
+        new = _centre_laterally(new, r)
+    return new, length, adjusted
+
+
 def build_scene(geometry) -> Scene:
     """Build the scene of a geometry spec (any family of :mod:`lmee_hpc.spec.scene`).
 
@@ -221,17 +253,8 @@ def build_scene(geometry) -> Scene:
     intended = {(int(i), int(j)): p for (i, j), p in zip(layout.links, layout.link_params)}
     _check_links_touch(c, r, layout)
     check_degenerate(c, r, intended, layout.shape_param)
-    # Family paths start and end on the faces and keep doing so; custom droplets float freely
-    # and the box is re-fitted to them afterwards.
-    pinned = ((np.abs(c[:, 0]) <= MIRROR_TOL) | (np.abs(c[:, 0] - length) <= MIRROR_TOL)
-              if family != "custom" else None)
-    c, adjusted = resolve_near_contacts(c, r, geometry.a_min, geometry.g_min,
-                                        exempt=set(intended), pinned_x=pinned)
+    c, length, adjusted = _near_tangent(c, r, length, layout, geometry, intended)
     if adjusted:
-        if family == "custom":
-            c, length = _place(Layout(c, r, layout.links, (), layout.family_gamma,
-                                      layout.shape_param, layout.length), family)
-        c = _centre_laterally(c, r)
         _check_links_touch(c, r, layout)
         check_degenerate(c, r, intended, layout.shape_param)
     links = overlap_links(c, r)

@@ -22,11 +22,16 @@ Resolution: each violating pair is moved by the smaller of the two moves that cu
 gap = g_min (d → rᵢ + rⱼ + g_min) or together to neck = a_min (d → d_a); a move is only offered
 when its limit is positive (g_min > 0, a_min > 0). Both droplets move by half the change, in
 opposite directions along their centre line; a droplet whose centre lies on an end face keeps its
-x coordinate (its partner takes the whole x change), so paths still start and end on the faces.
+x coordinate (its partner takes the whole x change), so paths still start and end on the faces
+(if that cannot settle, the scene builder runs the rule again with all droplets free and
+re-places the path's end droplets on the faces, see :func:`lmee_hpc.geometry.build`).
 All violations of one sweep are moved at once (Jacobi; a droplet in several violations takes the
 mean of its moves), which keeps mirror-symmetric scenes symmetric and never pushes a pair past
 its limit, and sweeps repeat until none is left (at most ``max_sweeps``, else GeometryInvalid
-naming a_min). Every moved pair is reported with its first and final distance.
+naming a_min). The intended links may give a little (their length can change by the moves) but
+never so far that their neck drops below a_min, or below the user's own neck when k already
+makes it thinner (k = 1.99): a move that would stretch one further is undone by the same
+projection, so the rule never breaks a family link nor thins a neck the user chose. Every moved pair is reported with its first and final distance.
 """
 
 from __future__ import annotations
@@ -43,6 +48,8 @@ __all__ = ["find_near_contacts", "neck_distance", "resolve_near_contacts"]
 
 #: Distances within this of a limit count as meeting it (floating-point slack, in R).
 TOL = 1e-9
+#: Allowed stretch of an intended link while the rule moves droplets, in R.
+LINK_TOL = 1e-9
 _CIRCLE_SAMPLES = 48
 
 
@@ -138,8 +145,9 @@ def find_near_contacts(centres: np.ndarray, radii: np.ndarray, a_min: float, g_m
 
 def resolve_near_contacts(centres: np.ndarray, radii: np.ndarray, a_min: float, g_min: float,
                           exempt: set[tuple[int, int]] | None = None,
-                          pinned_x: np.ndarray | None = None, max_sweeps: int = 200,
-                          parameter: str = "a_min") -> tuple[np.ndarray, tuple[AdjustedPair, ...]]:
+                          pinned_x: np.ndarray | None = None, rigid: np.ndarray | None = None,
+                          max_sweeps: int = 500, parameter: str = "a_min"
+                          ) -> tuple[np.ndarray, tuple[AdjustedPair, ...]]:
     """Apply the near-tangent rule until no violation is left.
 
     Args:
@@ -148,6 +156,10 @@ def resolve_near_contacts(centres: np.ndarray, radii: np.ndarray, a_min: float, 
         a_min, g_min: limits, in R.
         exempt: intended links (i < j) exempt from the rule.
         pinned_x: (n,) mask of droplets whose x must not change (centred on an end face).
+        rigid: (m, 2) links whose neck may not thin below a_min, or below its starting radius
+            if that is thinner already (the intended links: a move that would stretch one
+            further is undone by pulling its droplets back together in the same Jacobi sweeps,
+            so the rule never breaks a family link nor thins a neck the user chose).
         max_sweeps: bound on the number of Jacobi sweeps.
         parameter: spec field named when the rule does not converge.
 
@@ -161,15 +173,27 @@ def resolve_near_contacts(centres: np.ndarray, radii: np.ndarray, a_min: float, 
     c = np.array(centres, dtype=float).reshape(-1, 3)
     radii = np.asarray(radii, dtype=float).reshape(-1)
     pin = np.zeros(len(c), dtype=bool) if pinned_x is None else np.asarray(pinned_x, dtype=bool)
+    rp = np.zeros((0, 2), dtype=np.int64) if rigid is None else np.asarray(
+        rigid, dtype=np.int64).reshape(-1, 2)
+    # An intended link may stretch until its neck reaches a_min (or its own starting neck, if
+    # that is thinner already), never further.
+    r0 = np.linalg.norm(c[rp[:, 1]] - c[rp[:, 0]], axis=1)
+    if a_min > 0 and len(rp):
+        r0 = np.maximum(r0, neck_distance(radii[rp[:, 0]], radii[rp[:, 1]], a_min))
     first: dict[tuple[int, int], tuple[float, str]] = {}
     for _ in range(max_sweeps):
         pairs, d, target = find_near_contacts(c, radii, a_min, g_min, exempt)
-        if not len(pairs):
+        dl = np.linalg.norm(c[rp[:, 1]] - c[rp[:, 0]], axis=1)
+        off = dl - r0 > LINK_TOL
+        if not len(pairs) and not off.any():
             break
         for (i, j), dd in zip(pairs.tolist(), d.tolist()):
             if (i, j) not in first:
                 why = ("neck below a_min" if dd < radii[i] + radii[j] else "gap below g_min")
                 first[(i, j)] = (dd, why)
+        pairs = np.concatenate([pairs, rp[off]])
+        d = np.concatenate([d, dl[off]])
+        target = np.concatenate([target, r0[off]])
         u = (c[pairs[:, 1]] - c[pairs[:, 0]]) / d[:, None]
         half = 0.5 * (target - d)[:, None] * u
         disp_i, disp_j = -half, half.copy()
@@ -182,14 +206,15 @@ def resolve_near_contacts(centres: np.ndarray, radii: np.ndarray, a_min: float, 
         delta = np.zeros_like(c)
         np.add.at(delta, pairs[:, 0], disp_i)
         np.add.at(delta, pairs[:, 1], disp_j)
-        # A droplet in several violations takes the mean of its moves, so no pair is pushed
-        # past its limit and a symmetric set of pushes stays symmetric.
+        # A droplet in several moves takes their mean, so no pair is pushed past its limit
+        # and a symmetric set of pushes stays symmetric.
         count = np.bincount(pairs.ravel(), minlength=len(c))
         c += delta / np.maximum(count, 1)[:, None]
     else:
         pairs, _, _ = find_near_contacts(c, radii, a_min, g_min, exempt)
-        if len(pairs):
-            i, j = pairs[0]
+        dl = np.linalg.norm(c[rp[:, 1]] - c[rp[:, 0]], axis=1)
+        if len(pairs) or np.any(dl - r0 > LINK_TOL):
+            i, j = pairs[0] if len(pairs) else rp[np.argmax(dl - r0)]
             raise GeometryInvalid(
                 f"near-tangent rule (a_min = {a_min}, g_min = {g_min}) did not settle after "
                 f"{max_sweeps} sweeps ({len(pairs)} pairs left, e.g. droplets {i} and {j}); "

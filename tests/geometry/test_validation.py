@@ -166,3 +166,32 @@ def test_diamond_small_angle_overlapping_branches_are_links():
     s = build_scene(DiamondGeometry(k=1.7, theta=20.0, n=2))
     assert (3, 4) in {tuple(p) for p in s.links.tolist()}
     assert s.adjusted == ()
+
+
+@pytest.mark.parametrize("geometry", [
+    DiamondGeometry(k=1.99, theta=60.0, n=3),      # junctions 2ℓcos60° = 1.99R apart: neck 0.0999R
+    TetrahedralGeometry(k=1.7, theta=45.0, n=3),   # branch gaps 0.082R in every cell
+    HorseshoeGeometry(k1=1.9, k2=1.0, theta1=120.0, theta2=89.0, periods=2),
+    HorseshoeGeometry(k1=0.5, k2=1.99, theta1=90.0, theta2=20.0, periods=2),
+])
+def test_rule_settles_without_thinning_family_necks(geometry):
+    s = build_scene(geometry)
+    assert s.adjusted
+    lay = family_layout(geometry)
+    c, r = s.centres, s.radii
+    for (i, j), p in zip(lay.links, lay.link_params):
+        k = getattr(geometry, p)
+        a = neck_radius(np.linalg.norm(c[i] - c[j]), r[i], r[j])
+        # Never below a_min, nor below the user's own neck if k makes it thinner than a_min.
+        assert a >= min(0.1, math.sqrt(1 - k * k / 4)) - 1e-6
+    pairs, _, _ = find_near_contacts(c, r, 0.1, 0.1, {tuple(map(int, p)) for p in lay.links})
+    assert len(pairs) == 0
+    assert s.centres[0, 0] == pytest.approx(0.0, abs=1e-12)
+    assert s.centres[lay.ends[1], 0] == pytest.approx(s.length, abs=1e-12)
+
+
+def test_horseshoe_links_are_intended_plus_adjusted():
+    g = HorseshoeGeometry(k1=1.7, k2=1.7, theta1=90.0, theta2=80.0, periods=1)
+    s = build_scene(g)
+    intended = {tuple(map(int, p)) for p in family_layout(g).links}
+    assert {tuple(p) for p in s.links.tolist()} == intended | {(a.i, a.j) for a in s.adjusted}
