@@ -93,9 +93,10 @@ def print_table(rows: list[dict[str, Any]], columns: list[str], short_ids: bool 
 def print_csv(rows: list[dict[str, Any]], columns: list[str]) -> None:
     w = csv.writer(sys.stdout, lineterminator="\n")
     w.writerow(columns)
-    for r in rows:
-        w.writerow([json.dumps(r.get(c), sort_keys=True) if isinstance(r.get(c), (dict, list))
-                    else ("" if r.get(c) is None else r.get(c)) for c in columns])
+    dumps = json.dumps
+    w.writerows([dumps(v, sort_keys=True) if isinstance(v, (dict, list))
+                 else ("" if v is None else v) for v in (r.get(c) for c in columns)]
+                for r in rows)
 
 
 def print_json(obj: Any) -> None:
@@ -111,7 +112,8 @@ def pick(rows: Iterable[dict[str, Any]], columns: list[str]) -> list[dict[str, A
             if c in r:
                 d[c] = r[c]
             else:
-                d[c] = (r.get("params") or {}).get(c)
+                p = r.get("params")
+                d[c] = p.get(c) if isinstance(p, dict) else None
         out.append(d)
     return out
 

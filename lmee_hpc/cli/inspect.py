@@ -87,7 +87,16 @@ def query(db: DbOpt = None, job: JobOpt = None,
             rows = q.curve_rows(store, job or [], family or [], state or [], where)
             emit(rows, cols, format, ["run_id", "params", "step", "lambda", "dR", "stress"])
             return
-        rows = q.query_rows(store, job or [], family or [], state or [], where, limit)
+        fetch = None
+        if cols and not stats:
+            fetch = cols
+        elif stats:
+            fetch = ["params", "job_id", "job", "family", "state",
+                     *(cols or q.STAT_COLUMNS_DEFAULT)]
+        elif format == "table":
+            fetch = q.DEFAULT_TABLE_COLUMNS
+        rows = q.query_rows(store, job or [], family or [], state or [], where, limit,
+                            columns=fetch, raw_json=(format == "csv" and not stats))
     finally:
         store.dispose()
     if stats:

@@ -10,7 +10,7 @@ import json
 import math
 from typing import Any, Iterable
 
-from sqlalchemy import Float, String, select
+from sqlalchemy import Float, String, Text, select, type_coerce
 
 from .engine import Store
 from .models import CurvePoint, Job, JobRun, Result, Run
@@ -90,16 +90,41 @@ def _finite(v: Any) -> Any:
 
 def query_rows(store: Store, jobs: Iterable[str] = (), families: Iterable[str] = (),
                states: Iterable[str] = (), where: str | None = None,
-               limit: int | None = None) -> list[dict[str, Any]]:
+               limit: int | None = None, columns: list[str] | None = None,
+               raw_json: bool = False) -> list[dict[str, Any]]:
     """Result rows (one per run and job it belongs to), in submission order.
+
+    Args:
+        store: the open database.
+        jobs, families, states: filters (any of the given values).
+        where: a filter in the grammar of :mod:`lmee_hpc.store.where`.
+        limit: at most this many rows.
+        columns: fetch only what these keys need (default: every key of :data:`ROW_KEYS`
+            plus ``t_<stage>``); names that are not row keys are parameter names.
+        raw_json: leave ``params`` as its JSON text (fast CSV output of large tables).
 
     Raises:
         WhereError: the ``where`` text is not in the filter grammar.
         NotFound: a job reference matches nothing.
     """
-    cols = [JobRun.job_id, Job.name, JobRun.params, Run.run_id, Run.family, Run.state,
-            Run.attempts, Run.failure_class, Run.failure_message, Result.timings,
-            Result.error_method, Result.arrays_path, *RESULT_COLUMNS.values()]
+    want = None if columns is None else set(columns)
+    fixed = {"run_id": Run.run_id, "job_id": JobRun.job_id, "job": Job.name,
+             "family": Run.family, "state": Run.state}
+    optional = {"attempts": Run.attempts, "failure_class": Run.failure_class,
+                "failure_message": Run.failure_message, **RESULT_COLUMNS,
+                "error_method": Result.error_method, "arrays_path": Result.arrays_path}
+    picked = {k: c for k, c in optional.items() if want is None or k in want}
+    param_cols = set() if want is None else {c for c in want if c not in fixed and c not in
+                                             optional and c != "params" and
+                                             not c.startswith("t_")}
+    need_params = want is None or "params" in want or bool(param_cols)
+    need_timings = want is None or any(c.startswith("t_") for c in want)
+    parse_params = need_params and (not raw_json or bool(param_cols))
+    cols = [c.label(k) for k, c in fixed.items()] + [c.label(k) for k, c in picked.items()]
+    if need_params:
+        cols.append(type_coerce(JobRun.params, Text).label("params"))
+    if need_timings:
+        cols.append(type_coerce(Result.timings, Text).label("timings"))
     with store.read() as s:
         q = (select(*cols).select_from(JobRun).join(Run, Run.run_id == JobRun.run_id)
              .join(Job, Job.job_id == JobRun.job_id)
@@ -109,19 +134,32 @@ def query_rows(store: Store, jobs: Iterable[str] = (), families: Iterable[str] =
         q = q.order_by(Job.created_at, JobRun.position)
         if limit:
             q = q.limit(limit)
-        rows = s.execute(q).all()
+        result = s.connection().execute(q)
+        keys = list(result.keys())
+        raw = result.fetchall()
+    floats = [i for i, k in enumerate(keys) if k in RESULT_COLUMNS
+              and k not in ("n_necks", "n_droplets", "dofs", "cells", "ranks", "percolates")]
+    i_params = keys.index("params") if need_params else None
+    i_timings = keys.index("timings") if need_timings else None
+    loads = json.loads
     out = []
-    names = list(RESULT_COLUMNS)
-    for r in rows:
-        d = {"run_id": r[3], "job_id": r[0], "job": r[1], "family": r[4], "params": r[2],
-             "state": r[5], "attempts": r[6], "failure_class": r[7], "failure_message": r[8]}
-        for name, v in zip(names, r[12:]):
-            d[name] = _finite(v)
-        d["error_method"], d["arrays_path"] = r[10], r[11]
-        for stage, t in (r[9] or {}).items():
-            d[f"t_{stage}"] = t
+    for r in raw:
+        if _INF in r or -_INF in r:  # JSON has no infinity: γ = ∞ is written "inf"
+            r = [_finite(v) if isinstance(v, float) else v for v in r]
+        d = dict(zip(keys, r))
+        if i_params is not None:
+            p = r[i_params]
+            d["params"] = (loads(p) if p else {}) if parse_params else p
+        if i_timings is not None:
+            t = d.pop("timings")
+            if t:
+                for stage, v in loads(t).items():
+                    d[f"t_{stage}"] = v
         out.append(d)
     return out
+
+
+_INF = math.inf
 
 
 def curve_rows(store: Store, jobs: Iterable[str] = (), families: Iterable[str] = (),
