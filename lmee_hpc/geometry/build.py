@@ -33,8 +33,8 @@ from .graph import candidate_pairs, face_contacts, overlap_links, path_stats
 from .nearcontact import resolve_near_contacts
 from .scene import Scene
 
-__all__ = ["build_scene", "check_degenerate", "covered_droplets", "fibonacci_sphere", "mirror_planes",
-           "scene_box"]
+__all__ = ["build_scene", "check_degenerate", "covered_droplets", "fibonacci_sphere",
+           "mirror_planes", "scene_box"]
 
 #: Tolerance of the mirror-symmetry test and of "centred on an end face", in R.
 MIRROR_TOL = 1e-9

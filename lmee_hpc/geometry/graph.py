@@ -20,7 +20,8 @@ Definitions (DESIGN.md §3):
   the bulk resistance of a cylinder of the mean radius along the link plus the Holm constriction
   resistance 1/(2σa) of a circular orifice of radius a, damped linearly to zero as the neck opens
   to the droplet radius (a heavily overlapping pair is a cylinder, not a constriction). A face
-  contact of radius a_f = √(r² − h²) (h: centre-to-face distance) costs h/(π r²) + (1 − a_f/r)/(4a_f)
+  contact of radius a_f = √(r² − h²) (h: centre-to-face distance) costs
+  h/(π r²) + (1 − a_f/r)/(4a_f)
   (one-sided constriction into the electrode), so a droplet centred on the face costs nothing.
   The proxy only ranks paths; the resistance itself is the finite-element result.
 * The *backbone* is the set of droplets lying on at least one simple path between the electrodes

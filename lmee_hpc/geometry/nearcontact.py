@@ -31,7 +31,8 @@ its limit, and sweeps repeat until none is left (at most ``max_sweeps``, else Ge
 naming a_min). The intended links may give a little (their length can change by the moves) but
 never so far that their neck drops below a_min, or below the user's own neck when k already
 makes it thinner (k = 1.99): a move that would stretch one further is undone by the same
-projection, so the rule never breaks a family link nor thins a neck the user chose. Every moved pair is reported with its first and final distance.
+projection, so the rule never breaks a family link nor thins a neck the user chose. Every moved
+pair is reported with its first and final distance.
 """
 
 from __future__ import annotations
@@ -130,8 +131,9 @@ def find_near_contacts(centres: np.ndarray, radii: np.ndarray, a_min: float, g_m
         e1 /= np.linalg.norm(e1, axis=1)[:, None]
         e2 = np.cross(u[ni], e1)
         phi = np.linspace(0, 2 * math.pi, _CIRCLE_SAMPLES, endpoint=False)
-        pts = (ci[ni] + u[ni] * xi[:, None])[:, None, :] + a[:, None, None] * (
-            np.cos(phi)[None, :, None] * e1[:, None, :] + np.sin(phi)[None, :, None] * e2[:, None, :])
+        ring = (np.cos(phi)[None, :, None] * e1[:, None, :]
+                + np.sin(phi)[None, :, None] * e2[:, None, :])
+        pts = (ci[ni] + u[ni] * xi[:, None])[:, None, :] + a[:, None, None] * ring
         owner = np.repeat(pairs[ni], _CIRCLE_SAMPLES, axis=0)
         cov = _covered(pts.reshape(-1, 3), owner, centres, radii, tree, rmax)
         exposed[ni] = ~cov.reshape(len(ni), _CIRCLE_SAMPLES).all(axis=1)

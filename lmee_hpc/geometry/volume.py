@@ -354,7 +354,7 @@ def cylinder_volume(radius: float, box_lo, box_hi) -> float:
 
 
 def scene_lm_volume(scene) -> float:
-    """Liquid-metal volume of a :class:`~lmee_hpc.geometry.scene.Scene`, in R³ (clipped to its box)."""
+    """Liquid-metal volume of a :class:`~lmee_hpc.geometry.scene.Scene` (clipped to its box), R³."""
     if scene.cylinder_radius is not None:
         return cylinder_volume(scene.cylinder_radius, scene.box_lo, scene.box_hi)
     return union_volume(scene.centres, scene.radii, scene.box_lo, scene.box_hi)

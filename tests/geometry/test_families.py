@@ -91,7 +91,8 @@ def test_sawtooth_gamma_path_is_cot_theta(theta):
 
 
 def test_sawtooth_accidental_links():
-    # θ = 60°: droplets i and i + 2 are 2ℓcosθ = ℓ apart, so they overlap too (computed, not assumed).
+    # θ = 60°: droplets i and i + 2 are 2ℓcosθ = ℓ apart, so they overlap too (computed, not
+    # assumed).
     g = SawtoothGeometry(k=1.7, theta=60.0, n=6)
     s = build_scene(g)
     intended, links = _scene_links_match(s, g)
