@@ -10,7 +10,7 @@ import json
 import math
 from typing import Any, Iterable
 
-from sqlalchemy import Float, String, Text, select, type_coerce
+from sqlalchemy import Float, String, Text, cast, select
 
 from .engine import Store
 from .models import CurvePoint, Job, JobRun, Result, Run
@@ -122,9 +122,9 @@ def query_rows(store: Store, jobs: Iterable[str] = (), families: Iterable[str] =
     parse_params = need_params and (not raw_json or bool(param_cols))
     cols = [c.label(k) for k, c in fixed.items()] + [c.label(k) for k, c in picked.items()]
     if need_params:
-        cols.append(type_coerce(JobRun.params, Text).label("params"))
+        cols.append(cast(JobRun.params, Text).label("params"))
     if need_timings:
-        cols.append(type_coerce(Result.timings, Text).label("timings"))
+        cols.append(cast(Result.timings, Text).label("timings"))
     with store.read() as s:
         q = (select(*cols).select_from(JobRun).join(Run, Run.run_id == JobRun.run_id)
              .join(Job, Job.job_id == JobRun.job_id)
@@ -149,11 +149,14 @@ def query_rows(store: Store, jobs: Iterable[str] = (), families: Iterable[str] =
         d = dict(zip(keys, r))
         if i_params is not None:
             p = r[i_params]
-            d["params"] = (loads(p) if p else {}) if parse_params else p
+            if isinstance(p, str):
+                d["params"] = (loads(p) if p else {}) if parse_params else p
+            else:
+                d["params"] = p or {}
         if i_timings is not None:
             t = d.pop("timings")
             if t:
-                for stage, v in loads(t).items():
+                for stage, v in (loads(t) if isinstance(t, str) else t).items():
                     d[f"t_{stage}"] = v
         out.append(d)
     return out
