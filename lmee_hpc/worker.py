@@ -152,7 +152,7 @@ class _Display:
                                        TimeRemainingColumn)
             self.progress = Progress(TextColumn("{task.fields[run]}"),
                                      TextColumn("{task.fields[family]:<11}"), BarColumn(),
-                                     TextColumn("step {task.completed:.0f}/{task.total:.0f}"),
+                                     TextColumn("step {task.fields[step]}"),
                                      TextColumn("λ={task.fields[lam]:.3f}"), TimeElapsedColumn(),
                                      TimeRemainingColumn(), transient=False)
             self.progress.start()
@@ -161,19 +161,21 @@ class _Display:
         self.t0 = time.time()
         if self.progress is not None:
             self.task = self.progress.add_task("run", total=None, run=claim.run_id[:12],
-                                               family=claim.family, lam=1.0)
+                                               family=claim.family, lam=1.0, step="-")
         else:
             log.info("run %s %s attempt %d: started %s", claim.run_id[:12], claim.family,
                      claim.attempt, _params_text(claim.params))
 
     def step(self, claim: queue.Claim, step: int, n: int, lam: float) -> None:
         elapsed = time.time() - self.t0
+        eta = elapsed / step * (n - step) if step > 0 else float("nan")
         if self.progress is not None and self.task is not None:
-            self.progress.update(self.task, completed=step, total=n, lam=lam)
-        else:
-            eta = elapsed / step * (n - step) if step > 0 else float("nan")
-            log.info("run %s %s step %d/%d λ=%.4f elapsed %.1fs eta %.1fs", claim.run_id[:12],
-                     claim.family, step, n, lam, elapsed, eta)
+            self.progress.update(self.task, completed=step, total=n, lam=lam,
+                                 step=f"{step}/{n}")
+        # Always in the run's log file; on the console only without progress bars.
+        log.info("run %s %s step %d/%d λ=%.4f elapsed %.1fs eta %.1fs", claim.run_id[:12],
+                 claim.family, step, n, lam, elapsed, eta,
+                 extra={"console": self.progress is None})
 
     def end(self, claim: queue.Claim, outcome: str) -> None:
         elapsed = time.time() - self.t0
@@ -351,7 +353,10 @@ def _one_run(store, pipeline, claim, group, groot, display, live, summary) -> No
 
     def progress(step: int, n_steps: int, lam: float) -> None:
         live.progress = (int(step), int(n_steps), float(lam))
-        display.step(claim, step, n_steps, lam)
+        try:
+            display.step(claim, step, n_steps, lam)
+        except Exception as exc:  # a display problem must never cost a run
+            log.debug("progress display failed: %s", exc)
         # Aborting is only safe when the group is this rank alone; larger groups finish the run
         # and the store discards the result.
         if live.lost.is_set() and group.size == 1:

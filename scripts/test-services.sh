@@ -15,7 +15,7 @@ dir=${LMEE_TEST_PG_DIR:-/tmp/lmee-test-pg}
 pw=lmee_test
 say() { echo "test-services: $*" >&2; }
 
-pg_bin() { ls -d /usr/lib/postgresql/*/bin 2>/dev/null | sort -V | tail -n 1; }
+pg_bin() { ls -d /usr/lib/postgresql/*/bin 2>/dev/null | sort -V | tail -n 1 || true; }
 
 if [ "${1:-}" = "--stop" ]; then
   bin=$(pg_bin)

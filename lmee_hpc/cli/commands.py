@@ -52,8 +52,8 @@ def _setup_logging(verbose: bool) -> None:
                                            datefmt="%H:%M:%S"))
     # The console shows lmee's own messages and everyone's warnings; each run's log file
     # (results/logs/<run_id>.log) keeps everything, compiler chatter included.
-    handler.addFilter(lambda r: r.name.startswith("lmee_hpc") or r.levelno >= logging.WARNING
-                      or verbose)
+    handler.addFilter(lambda r: getattr(r, "console", True) and (
+        r.name.startswith("lmee_hpc") or r.levelno >= logging.WARNING or verbose))
     root = logging.getLogger()
     root.addHandler(handler)
     root.setLevel(logging.DEBUG if verbose else logging.INFO)
