@@ -121,14 +121,13 @@ class _Heartbeat(threading.Thread):
         first = True
         while not self.halt.wait(0 if first else self.interval):
             try:
-                ok = queue.heartbeat(self.store, self.claim, self.live.progress,
-                                     self.log_path if first else None)
+                ok = queue.heartbeat(self.store, self.claim, self.live.progress)
             except Exception as exc:  # a database hiccup: try again at the next beat
                 log.warning("heartbeat of %s failed: %s", self.claim.run_id[:12], exc)
                 first = False
                 continue
             first = False
-            if not ok:
+            if not ok and not self.halt.is_set():
                 log.warning("run %s: lease lost or run cancelled; stopping it",
                             self.claim.run_id[:12])
                 self.live.lost.set()

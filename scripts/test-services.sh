@@ -51,9 +51,17 @@ fi
 [ -x "$bin/initdb" ] || { say "no initdb under /usr/lib/postgresql"; exit 1; }
 as_pg() { runuser -u postgres -- "$@"; }
 
-if ! as_pg "$bin/pg_ctl" -D "$dir/data" status >/dev/null 2>&1; then
+port_busy() { (exec 3<>"/dev/tcp/127.0.0.1/$1") 2>/dev/null; }
+
+if as_pg "$bin/pg_ctl" -D "$dir/data" status >/dev/null 2>&1; then
+  port=$(cat "$dir/port" 2>/dev/null || echo "$port")
+else
   rm -rf "$dir"
+  # Another server (or another test root sharing this network) may hold the port: take the next.
+  for _ in $(seq 1 50); do port_busy "$port" || break; port=$((port + 1)); done
+  port_busy "$port" && { say "no free port near $port"; exit 1; }
   mkdir -p "$dir"
+  echo "$port" > "$dir/port"
   chown postgres:postgres "$dir"
   chmod 700 "$dir"
   say "initdb $($bin/postgres --version) in $dir"

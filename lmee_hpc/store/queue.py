@@ -187,6 +187,7 @@ def claim(store: Store, worker: str, lease_s: float, job_ids: Iterable[str] | No
         run.lease_expires_at, run.claimed_at, run.heartbeat_at = now + lease_s, now, now
         run.progress_step = run.progress_steps = run.progress_lambda = None
         run.finished_at = None
+        run.log_path = str(store.results_root / "logs" / f"{run.run_id}.log")
         return Claim(run.run_id, token, run.attempts, run.family, run.scene, dict(run.params),
                      run.output_dir, lease_s)
 
