@@ -1,0 +1,336 @@
+"""gmsh (OpenCASCADE) scene → DOLFINx mesh with cell and facet tags.
+
+The only module of the package that imports gmsh. The model is built in units of R (OCC's
+absolute tolerances are ~1e-7, so metres at the micro-scale would break it); the physics works in
+these units too and scales results afterwards.
+
+Route: spheres of each connected cluster are fused (in batches for large clusters), clipped to the
+box (intersection), then the box is fragmented by the clipped liquid metal so the two phases share
+the interface. After every boolean the volumes are checked:
+
+* the fragments' volumes add up to the box volume;
+* the liquid-metal volume equals the analytic volume of the clipped union of spheres;
+* the number of liquid-metal volumes equals the number of connected clusters.
+
+Any miss raises :class:`MeshFailed` naming the check, rather than meshing garbage.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+from mpi4py import MPI
+
+from .. import compat
+from ..errors import MeshFailed
+from ..geometry.scene import Scene
+from ..spec.scene import MeshOptions
+from . import tags as T
+
+#: relative tolerance of the CAD volume checks (OCC's mass properties are accurate to ~1e-9).
+CAD_VOLUME_RTOL = 1e-6
+#: allowed relative deficit of the meshed LM volume: a polyhedral sphere with edge h loses about
+#: h²/6 of its volume (chord sag); 1.0·h² leaves room for coarse necks without hiding a lost piece.
+MESH_VOLUME_FACTOR = 1.0
+_BATCH = 24
+
+
+@dataclass
+class MeshedScene:
+    """A meshed scene, distributed over ``comm``. Lengths in units of R.
+
+    Attributes:
+        mesh: the DOLFINx mesh.
+        cell_tags: ELASTOMER or LM_BASE + cluster index.
+        facet_tags: see :mod:`lmee_hpc.mesh.tags`.
+        mirror: mirror planes cut away (the mesh is 1/2^len(mirror) of the scene).
+        lm_clusters: cell tag of each connected LM volume.
+        box_lo, box_hi: corners of the meshed (possibly reduced) box.
+        volumes: CAD and mesh volumes of both phases (reduced model).
+        gmsh_version: version string of the gmsh library used.
+        seconds: wall time of CAD + meshing on the meshing rank.
+    """
+
+    mesh: object
+    cell_tags: object
+    facet_tags: object
+    mirror: tuple[str, ...]
+    lm_clusters: tuple[int, ...]
+    box_lo: np.ndarray
+    box_hi: np.ndarray
+    volumes: dict[str, float] = field(default_factory=dict)
+    gmsh_version: str = ""
+    seconds: float = 0.0
+
+    @property
+    def symmetry_factor(self) -> int:
+        """Full-scene quantity = symmetry_factor × reduced-model quantity (volumes, forces, power)."""
+        return 2 ** len(self.mirror)
+
+
+def _clusters(scene: Scene) -> list[list[int]]:
+    """Connected components of the overlap graph (each becomes one LM volume)."""
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+
+    n = scene.n_droplets
+    if n == 0:
+        return []
+    links = np.asarray(scene.links, dtype=np.int64).reshape(-1, 2)
+    g = coo_matrix((np.ones(len(links)), (links[:, 0], links[:, 1])), shape=(n, n))
+    ncomp, label = connected_components(g, directed=False)
+    return [list(np.flatnonzero(label == c)) for c in range(ncomp)]
+
+
+def _analytic_lm_volume(scene: Scene, lo, hi, cluster: list[int] | None = None) -> float:
+    if scene.cylinder_radius is not None:
+        r = scene.cylinder_radius
+        frac = 1.0 / 2 ** sum(1 for a in (1, 2) if lo[a] >= 0.0)  # mirror cuts through the axis
+        return math.pi * r * r * (hi[0] - lo[0]) * frac
+    from ..geometry.volume import union_volume
+    idx = slice(None) if cluster is None else cluster
+    return float(union_volume(scene.centres[idx], scene.radii[idx], lo, hi))
+
+
+def _fuse(occ, tags: list[int]) -> list[tuple[int, int]]:
+    """Fuse volumes in batches; returns the resulting dim-tags."""
+    parts = [[(3, t)] for t in tags]
+    while len(parts) > 1:
+        merged = []
+        for i in range(0, len(parts), _BATCH):
+            group = [dt for p in parts[i:i + _BATCH] for dt in p]
+            if len(group) == 1 or len(parts[i:i + _BATCH]) == 1:
+                merged.append(group)
+                continue
+            out, _ = occ.fuse(group[:1], group[1:])
+            merged.append(out)
+        parts = merged
+    return parts[0]
+
+
+def _mesh_sizes(gmsh, scene: Scene, opts: MeshOptions, interface_surfaces: list[int]):
+    """Size field: h at LM surfaces growing to h_far, finer balls at every neck."""
+    f = gmsh.model.mesh.field
+    fields = []
+    if interface_surfaces:
+        dist = f.add("Distance")
+        f.setNumbers(dist, "FacesList", interface_surfaces)
+        thr = f.add("Threshold")
+        f.setNumber(thr, "InField", dist)
+        f.setNumber(thr, "SizeMin", opts.h)
+        f.setNumber(thr, "SizeMax", opts.h_far)
+        f.setNumber(thr, "DistMin", 0.25 * opts.h)
+        f.setNumber(thr, "DistMax", 0.25 * opts.h + 3.0 * max(opts.h_far - opts.h, 0.0))
+        fields.append(thr)
+    for i, j in np.asarray(scene.links).reshape(-1, 2):
+        ci, cj = scene.centres[i], scene.centres[j]
+        ri, rj = scene.radii[i], scene.radii[j]
+        d = float(np.linalg.norm(cj - ci))
+        t = (d * d + ri * ri - rj * rj) / (2 * d)
+        a = math.sqrt(max(ri * ri - t * t, 0.0))
+        c = ci + (cj - ci) * (t / d)
+        size = min(opts.neck_refinement * opts.h, max(0.5 * a, 0.02))
+        if size >= opts.h * 0.999:
+            continue
+        ball = f.add("Ball")
+        f.setNumber(ball, "Radius", a + 2 * size)
+        f.setNumber(ball, "Thickness", 2 * opts.h)
+        f.setNumber(ball, "VIn", size)
+        f.setNumber(ball, "VOut", opts.h_far)
+        f.setNumber(ball, "XCenter", float(c[0]))
+        f.setNumber(ball, "YCenter", float(c[1]))
+        f.setNumber(ball, "ZCenter", float(c[2]))
+        fields.append(ball)
+    if not fields:
+        const = f.add("MathEval")
+        f.setString(const, "F", repr(float(opts.h_far)))
+        fields.append(const)
+    mn = f.add("Min")
+    f.setNumbers(mn, "FieldsList", fields)
+    f.setAsBackgroundMesh(mn)
+    for name in ("Mesh.MeshSizeExtendFromBoundary", "Mesh.MeshSizeFromPoints",
+                 "Mesh.MeshSizeFromCurvature"):
+        gmsh.option.setNumber(name, 0)
+
+
+def _build_model(gmsh, scene: Scene, opts: MeshOptions, lo, hi) -> tuple[dict, list[int]]:
+    """Build and mesh the CAD model on this rank; returns (volumes, LM cluster tags)."""
+    occ = gmsh.model.occ
+    box = occ.addBox(*lo, *(hi - lo))
+    clipper = occ.addBox(*lo, *(hi - lo))
+    clusters = _clusters(scene)
+    lm_inputs: list[tuple[int, int]] = []
+    if scene.cylinder_radius is not None:
+        L = hi[0] - lo[0]
+        cyl = occ.addCylinder(lo[0] - 1.0, 0, 0, L + 2.0, 0, 0, scene.cylinder_radius)
+        lm_inputs = [(3, cyl)]
+        expected_clusters = [None]
+    else:
+        for members in clusters:
+            spheres = [occ.addSphere(*scene.centres[i], scene.radii[i]) for i in members]
+            lm_inputs += _fuse(occ, spheres)
+        expected_clusters = clusters
+    if not lm_inputs:
+        raise MeshFailed("scene has no liquid metal")
+    clipped, _ = occ.intersect(lm_inputs, [(3, clipper)])
+    out, out_map = occ.fragment([(3, box)], clipped)
+    occ.synchronize()
+    lm_vols = sorted({t for m in out_map[1:] for (d, t) in m if d == 3})
+    el_vols = sorted({t for (d, t) in out_map[0] if d == 3} - set(lm_vols))
+
+    box_vol = float(np.prod(hi - lo))
+    mass = {t: occ.getMass(3, t) for (_, t) in out}
+    total = sum(mass.values())
+    if abs(total - box_vol) > CAD_VOLUME_RTOL * box_vol:
+        raise MeshFailed(f"CAD fragments do not fill the box: {total:.9g} vs {box_vol:.9g} (R³)",
+                         check="box volume")
+    v_lm_cad = sum(mass[t] for t in lm_vols)
+    v_lm_exact = _analytic_lm_volume(scene, lo, hi)
+    if abs(v_lm_cad - v_lm_exact) > 1e-5 * v_lm_exact:
+        raise MeshFailed(f"liquid-metal CAD volume {v_lm_cad:.9g} differs from the analytic union "
+                         f"{v_lm_exact:.9g} (R³): a boolean lost or added a piece",
+                         check="LM volume")
+    if len(lm_vols) != len(expected_clusters):
+        raise MeshFailed(f"{len(lm_vols)} liquid-metal volumes after the booleans, expected "
+                         f"{len(expected_clusters)} connected clusters", check="LM count")
+    if not el_vols:
+        raise MeshFailed("no elastomer volume left after the booleans", check="elastomer")
+
+    # Physical groups: cells.
+    gmsh.model.addPhysicalGroup(3, el_vols, T.ELASTOMER)
+    for c, t in enumerate(lm_vols):
+        gmsh.model.addPhysicalGroup(3, [t], T.LM_BASE + c)
+    # Facets, classified by position and by the volumes on either side.
+    lm_set = set(lm_vols)
+    groups: dict[int, list[int]] = {}
+    eps = 1e-7 * max(1.0, float(np.max(np.abs(hi - lo))))
+    interface = []
+    for _, s in gmsh.model.getEntities(2):
+        up, _ = gmsh.model.getAdjacencies(2, s)
+        sides = {("lm" if v in lm_set else "el") for v in up}
+        xmin, ymin, zmin, xmax, ymax, zmax = gmsh.model.getBoundingBox(2, s)
+        on = lambda a, v: abs(a - v) < eps  # noqa: E731
+        is_lm = sides == {"lm"}
+        if on(xmin, lo[0]) and on(xmax, lo[0]):
+            tag = T.LEFT_LM if is_lm else T.LEFT_EL
+        elif on(xmin, hi[0]) and on(xmax, hi[0]):
+            tag = T.RIGHT_LM if is_lm else T.RIGHT_EL
+        elif len(sides) == 2:
+            tag = T.INTERFACE
+            interface.append(s)
+        elif on(ymin, 0.0) and on(ymax, 0.0) and on(lo[1], 0.0):
+            tag = T.SYM_Y
+        elif on(zmin, 0.0) and on(zmax, 0.0) and on(lo[2], 0.0):
+            tag = T.SYM_Z
+        else:
+            tag = T.OUTER
+        groups.setdefault(tag, []).append(s)
+    for tag, surfs in groups.items():
+        gmsh.model.addPhysicalGroup(2, surfs, tag)
+
+    _mesh_sizes(gmsh, scene, opts, interface)
+    gmsh.option.setNumber("Mesh.Algorithm", 6)
+    gmsh.option.setNumber("Mesh.Algorithm3D", 1)
+    gmsh.option.setNumber("Mesh.ElementOrder", opts.order)
+    gmsh.option.setNumber("Mesh.Optimize", 1)
+    try:
+        gmsh.model.mesh.generate(3)
+    except Exception as exc:  # gmsh raises a bare Exception with its log line
+        raise MeshFailed(f"gmsh could not mesh the scene: {exc}", check="generate") from exc
+    vols = {"box": box_vol, "lm_cad": v_lm_cad, "lm_exact": v_lm_exact,
+            "elastomer_cad": sum(mass[t] for t in el_vols)}
+    return vols, [T.LM_BASE + c for c in range(len(lm_vols))]
+
+
+def build_mesh(scene: Scene, opts: MeshOptions, comm: MPI.Comm = MPI.COMM_WORLD) -> MeshedScene:
+    """Mesh ``scene`` and distribute it over ``comm`` (collective).
+
+    Mirror planes listed in ``scene.mirror`` are used when ``opts.symmetry == "auto"``: the box is
+    cut at y = 0 and/or z = 0 and the cut faces are tagged SYM_Y / SYM_Z.
+
+    Raises:
+        MeshFailed: a boolean or volume check failed, or gmsh could not mesh.
+    """
+    import gmsh
+
+    mirror = tuple(scene.mirror) if opts.symmetry == "auto" else ()
+    lo = np.array(scene.box_lo, dtype=float)
+    hi = np.array(scene.box_hi, dtype=float)
+    for axis, name in ((1, "y"), (2, "z")):
+        if name in mirror:
+            if not (lo[axis] < 0.0 < hi[axis]):
+                raise MeshFailed(f"mirror plane {name} = 0 is not inside the box", check="mirror")
+            lo[axis] = 0.0
+    t0 = time.perf_counter()
+    err = None
+    vols, lm_tags = {}, []
+    # gmsh installs a SIGINT handler unless told not to; workers own their signals.
+    kwargs = {"interruptible": False} if _gmsh_accepts_interruptible(gmsh) else {}
+    gmsh.initialize(**kwargs)
+    gmsh.option.setNumber("General.Terminal", 0)
+    gmsh.model.add("scene")
+    try:
+        if comm.rank == 0:
+            try:
+                vols, lm_tags = _build_model(gmsh, scene, opts, lo, hi)
+            except MeshFailed as exc:
+                err = exc
+            except Exception as exc:  # OCC boolean failures surface as generic exceptions
+                err = MeshFailed(f"gmsh/OpenCASCADE failed: {exc}", check="boolean")
+        err = comm.bcast(err, root=0)
+        if err is not None:
+            raise err
+        vols, lm_tags = comm.bcast((vols, lm_tags), root=0)
+        mesh, cell_tags, facet_tags = compat.model_to_mesh(gmsh.model, comm, 0, gdim=3)
+    finally:
+        gmsh.finalize()
+    seconds = comm.bcast(time.perf_counter() - t0, root=0)
+    ms = MeshedScene(mesh=mesh, cell_tags=cell_tags, facet_tags=facet_tags, mirror=mirror,
+                     lm_clusters=tuple(lm_tags), box_lo=lo, box_hi=hi, volumes=vols,
+                     gmsh_version=gmsh.__version__, seconds=seconds)
+    check_mesh_volumes(ms, opts)
+    return ms
+
+
+def _gmsh_accepts_interruptible(gmsh) -> bool:
+    import inspect
+    try:
+        return "interruptible" in inspect.signature(gmsh.initialize).parameters
+    except (TypeError, ValueError):
+        return False
+
+
+def cell_volumes(ms: MeshedScene) -> dict[int, float]:
+    """Volume per cell tag of the (reduced) mesh, summed over ranks (collective)."""
+    import ufl
+    from dolfinx import fem
+
+    dx = ufl.Measure("dx", domain=ms.mesh, subdomain_data=ms.cell_tags)
+    one = fem.Constant(ms.mesh, compat.ScalarType(1.0))
+    out = {}
+    for tag in (T.ELASTOMER, *ms.lm_clusters):
+        local = fem.assemble_scalar(fem.form(one * dx(tag)))
+        out[tag] = ms.mesh.comm.allreduce(local, op=MPI.SUM)
+    return out
+
+
+def check_mesh_volumes(ms: MeshedScene, opts: MeshOptions) -> None:
+    """Meshed volumes: both phases fill the box exactly; LM within the chord-sag allowance."""
+    v = cell_volumes(ms)
+    total = sum(v.values())
+    box = ms.volumes["box"]
+    if abs(total - box) > 1e-9 * box:
+        raise MeshFailed(f"mesh volume {total:.9g} does not fill the box {box:.9g} (R³)",
+                         check="mesh box volume")
+    v_lm = sum(v[t] for t in ms.lm_clusters)
+    exact = ms.volumes["lm_exact"]
+    rel = abs(v_lm - exact) / exact
+    ms.volumes["lm_mesh"] = v_lm
+    ms.volumes["lm_mesh_rel_error"] = rel
+    if rel > MESH_VOLUME_FACTOR * opts.h ** 2:
+        raise MeshFailed(f"meshed liquid-metal volume is off by {rel:.2%} of the exact union "
+                         f"(allowed {MESH_VOLUME_FACTOR * opts.h ** 2:.2%} at h = {opts.h} R)",
+                         check="mesh LM volume")

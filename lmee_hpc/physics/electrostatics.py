@@ -1,0 +1,160 @@
+"""Electrostatics on the (deformed) liquid metal, solved on the reference mesh.
+
+    ∇·(σ J F⁻¹F⁻ᵀ ∇φ) = 0 in the LM,  φ = 0 on its part of x = 0,  φ = 1 on its part of x = L,
+    insulated elsewhere (the elastomer does not conduct).
+
+Dimensionless (σ = 1, lengths / R); the dimensional resistance is Ω = Ω̂ / (σ R). The resistance
+comes from the energy, Ω̂ = V²/∫ (J F⁻¹F⁻ᵀ ∇φ)·∇φ with V = 1. A conforming Galerkin solution
+minimises the energy over a subspace, so the computed conductance is an upper bound and
+Ω̂_h ≤ Ω̂ (the error is of the order of the energy error, O(h^{2p}) for smooth fields).
+
+The potential lives on a submesh of the liquid-metal cells only (the elastomer's dofs would be
+dead weight). CG + BoomerAMG.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+import ufl
+import dolfinx.fem.petsc  # noqa: F401
+from dolfinx import fem
+from dolfinx.mesh import locate_entities_boundary
+from mpi4py import MPI
+from petsc4py import PETSc
+
+from .. import compat
+from ..errors import LinearSolverFailed
+from .dofs import assemble
+from .kinematics import deformation_gradient, pulled_back_conductivity
+
+
+class Electrostatics:
+    """Resistance of the LM network for the current displacement (collective).
+
+    The potential lives on a submesh of the liquid-metal cells only; the displacement is copied
+    cell by cell from the parent mesh before each solve (same element, same cell vertex order).
+
+    Args:
+        ms: the meshed scene.
+        u: the parent-mesh displacement Function space holder — a :class:`Mechanics` instance or
+            None for the undeformed body (then no mechanics coefficient is compiled in).
+        degree: Lagrange degree of φ.
+        rtol: CG relative tolerance.
+        timings: dict to which stage times are added (seconds).
+    """
+
+    def __init__(self, ms, mech=None, degree: int = 2, rtol: float = 1e-10,
+                 timings: dict | None = None):
+        self.ms = ms
+        self.mech = mech
+        self.timings = timings if timings is not None else {}
+        mesh = ms.mesh
+        self.comm = mesh.comm
+        t0 = time.perf_counter()
+        lm_cells = np.unique(np.concatenate([ms.cell_tags.find(t) for t in ms.lm_clusters]))
+        sub, parent_cells = compat.create_submesh(mesh, mesh.topology.dim, lm_cells)
+        self.submesh = sub
+        V = compat.function_space(sub, compat.element(sub, "Lagrange", degree))
+        self.V = V
+        deformed = mech is not None
+        dx = ufl.Measure("dx", domain=sub,
+                         metadata={"quadrature_degree": 2 * degree + (2 if deformed else 0)})
+        phi, psi = ufl.TrialFunction(V), ufl.TestFunction(V)
+        if deformed:
+            Vu = compat.function_space(sub, compat.element(sub, "Lagrange", 2, shape=(3,)))
+            self.u_sub = fem.Function(Vu)
+            self._copy_map = self._displacement_map(mech, Vu, parent_cells)
+            K = pulled_back_conductivity(deformation_gradient(self.u_sub))
+        else:
+            K = ufl.Identity(3)
+        self.a = fem.form(ufl.inner(K * ufl.grad(phi), ufl.grad(psi)) * dx)
+        self.phi = fem.Function(V, name="potential")
+        zero = fem.Constant(sub, compat.ScalarType(0.0))
+        self.L = fem.form(zero * psi * dx)
+        self.energy = fem.form(ufl.inner(K * ufl.grad(self.phi), ufl.grad(self.phi)) * dx)
+        self.timings["forms"] = self.timings.get("forms", 0.0) + time.perf_counter() - t0
+
+        fdim = sub.topology.dim - 1
+        sub.topology.create_connectivity(fdim, sub.topology.dim)
+        lo, hi = float(ms.box_lo[0]), float(ms.box_hi[0])
+        tol = 1e-9 * max(1.0, hi - lo)
+        left = locate_entities_boundary(sub, fdim, lambda x: np.abs(x[0] - lo) < tol)
+        right = locate_entities_boundary(sub, fdim, lambda x: np.abs(x[0] - hi) < tol)
+        if min(self.comm.allreduce(len(left), op=MPI.SUM),
+               self.comm.allreduce(len(right), op=MPI.SUM)) == 0:
+            raise LinearSolverFailed("the liquid metal does not touch both end faces: no electrode")
+        self.bcs = [fem.dirichletbc(compat.ScalarType(0.0),
+                                    fem.locate_dofs_topological(V, fdim, left), V),
+                    fem.dirichletbc(compat.ScalarType(1.0),
+                                    fem.locate_dofs_topological(V, fdim, right), V)]
+        self.A = fem.petsc.create_matrix(self.a)
+        self.b = fem.petsc.create_vector(self.L)
+        ksp = PETSc.KSP().create(self.comm)
+        ksp.setOperators(self.A)
+        ksp.setType("cg")
+        ksp.getPC().setType("hypre")
+        ksp.getPC().setHYPREType("boomeramg")
+        ksp.setTolerances(rtol=rtol, atol=1e-50, max_it=2000)
+        self.ksp = ksp
+        self.iterations = 0
+
+    @staticmethod
+    def _displacement_map(mech, Vu, parent_cells):
+        """(submesh dof indices, parent mixed-space dof indices) for copying u cell by cell.
+
+        Both spaces use the same P2 vector element on cells with the same vertex order, so the
+        k-th dof of a submesh cell is the k-th displacement dof of its parent cell; the vector
+        layout inside a cell is node-major (node·3 + component) in both.
+        """
+        parent = compat.dofmap_array(mech.W.sub(0).dofmap)[parent_cells]
+        nodes = compat.dofmap_array(Vu.dofmap)
+        bs = Vu.dofmap.index_map_bs
+        sub = (nodes[:, :, None] * bs + np.arange(bs)[None, None, :]).reshape(len(nodes), -1)
+        return sub.ravel(), parent.reshape(len(nodes), -1).ravel()
+
+    def _update_displacement(self):
+        dst, src = self._copy_map
+        self.u_sub.x.array[dst] = self.mech.w.x.array[src]
+        self.u_sub.x.scatter_forward()
+
+    @property
+    def dofs(self) -> int:
+        """Global number of potential dofs (all in the liquid metal)."""
+        return self.V.dofmap.index_map.size_global * self.V.dofmap.index_map_bs
+
+    def resistance(self) -> float:
+        """Solve and return Ω̂ of the reduced model (V = 1, σ = 1); collective."""
+        t0 = time.perf_counter()
+        if self.mech is not None:
+            self._update_displacement()
+        A, b = self.A, self.b
+        A.zeroEntries()
+        fem.petsc.assemble_matrix(A, self.a, self.bcs)
+        A.assemble()
+        with b.localForm() as loc:
+            loc.set(0.0)
+        fem.petsc.assemble_vector(b, self.L)
+        fem.petsc.apply_lifting(b, [self.a], [self.bcs])
+        b.ghostUpdate(addv=PETSc.InsertMode.ADD, mode=PETSc.ScatterMode.REVERSE)
+        fem.petsc.set_bc(b, self.bcs)
+        x = compat.petsc_vec(self.phi)
+        self.ksp.solve(b, x)
+        reason = self.ksp.getConvergedReason()
+        self.iterations = self.ksp.getIterationNumber()
+        if reason <= 0:
+            raise LinearSolverFailed(f"electrostatic CG + BoomerAMG did not converge "
+                                     f"(PETSc reason {reason}, {self.iterations} iterations)")
+        self.phi.x.scatter_forward()
+        power = assemble(self.comm, self.energy)
+        self.timings["electrostatics"] = (self.timings.get("electrostatics", 0.0)
+                                          + time.perf_counter() - t0)
+        if not power > 0.0 or not np.isfinite(power):
+            raise LinearSolverFailed(f"electrostatic power is {power}: no conducting path")
+        return 1.0 / power
+
+    def destroy(self):
+        self.ksp.destroy()
+        self.A.destroy()
+        self.b.destroy()

@@ -1,0 +1,330 @@
+"""Finite-strain incompressible mechanics of the elastomer with liquid-metal inclusions.
+
+Dimensionless: lengths / R, stresses / μ (so μ = 1 in the elastomer).
+
+Discretisation (DESIGN.md §2, "soft incompressible solid"): the liquid metal is a neo-Hookean
+solid with shear modulus ε (= μ_LM/μ), incompressible like the elastomer. Taylor–Hood:
+displacement P2, and TWO P1 pressures, p_e used only in elastomer cells and p_l only in
+liquid-metal cells. The true pressure jumps across the interface (by the surface traction of the
+soft phase); a single continuous pressure would smear that jump. Dofs of each pressure outside its
+phase are fixed to 0. Scenes without liquid metal carry p_e only.
+
+Boundary conditions: u_x = 0 on x = 0, u_x = (λ − 1)L on x = L, end faces free to contract,
+lateral faces traction-free, u·n = 0 on mirror planes, and rigid motions the symmetry leaves
+(translations y, z and the rotation about x) removed by pinning box corners on x = 0 — pins that
+carry no load in the exact solution.
+
+Each Newton step solves the Jacobian with MUMPS (LU). Convergence is declared only if the
+residual norm falls below max(rtol·‖r₀‖, atol); NaN, growth or a failed factorisation abort the
+attempt (the load stepper then cuts Δλ back).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+import ufl
+import dolfinx.fem.petsc  # noqa: F401
+from dolfinx import fem
+from mpi4py import MPI
+from petsc4py import PETSc
+
+from .. import compat
+from ..mesh import tags as T
+from .dofs import assemble, facets, global_max, global_min, touched_dofs
+from .kinematics import deformation_gradient, isochoric_neo_hookean
+
+
+@dataclass
+class NewtonOutcome:
+    converged: bool
+    iterations: int
+    residual: float
+    reason: str  # "converged", "max_it", "diverged", "nan", "linear_solver"
+
+
+class Mechanics:
+    """Nonlinear problem on a meshed scene (collective over the mesh communicator).
+
+    Args:
+        ms: meshed scene (lengths in R).
+        lm_ratio: ε = μ_LM/μ.
+        quadrature_degree: quadrature degree of the hyperelastic forms (set deliberately: the
+            estimated degree of these forms is far too high).
+        rtol, atol, max_it: Newton controls (atol on the dimensionless residual norm).
+        timings: dict to which stage times are added.
+    """
+
+    def __init__(self, ms, lm_ratio: float = 1e-4, quadrature_degree: int = 4,
+                 rtol: float = 1e-9, atol: float = 1e-11, max_it: int = 25,
+                 timings: dict | None = None, options_prefix: str = "lmee_mech_"):
+        self.ms = ms
+        self.comm = ms.mesh.comm
+        self.timings = timings if timings is not None else {}
+        self.rtol, self.atol, self.max_it = rtol, atol, max_it
+        self.lm_ratio = lm_ratio
+        mesh = ms.mesh
+        self.has_lm = bool(ms.lm_clusters)
+        t0 = time.perf_counter()
+        P2 = compat.element(mesh, "Lagrange", 2, shape=(3,))
+        P1 = compat.element(mesh, "Lagrange", 1)
+        parts = [P2, P1, P1] if self.has_lm else [P2, P1]
+        self.W = compat.function_space(mesh, compat.mixed_element(parts))
+        self.w = fem.Function(self.W)
+        self.w_prev = fem.Function(self.W)   # last accepted state
+        self.w_prev2 = fem.Function(self.W)  # the one before (for the predictor)
+        dx = ufl.Measure("dx", domain=mesh, subdomain_data=ms.cell_tags,
+                         metadata={"quadrature_degree": quadrature_degree})
+        self.dx = dx
+        dx_el = dx(T.ELASTOMER)
+        dx_lm = sum((dx(t) for t in ms.lm_clusters[1:]), dx(ms.lm_clusters[0])) if self.has_lm else None
+        fields = ufl.split(self.w)
+        test = ufl.TestFunction(self.W)
+        tests = ufl.split(test)
+        u, v = fields[0], tests[0]
+        self.u = u
+        F = ufl.variable(deformation_gradient(u))
+        J = ufl.det(F)
+        eps = fem.Constant(mesh, compat.ScalarType(lm_ratio))
+        one = fem.Constant(mesh, compat.ScalarType(1.0))
+
+        def phase(mu, p, q, measure):
+            W_ = isochoric_neo_hookean(F, mu)
+            P = ufl.diff(W_, F) - p * J * ufl.inv(F).T
+            return ufl.inner(P, ufl.grad(v)) * measure - q * (J - 1.0) * measure
+
+        R = phase(one, fields[1], tests[1], dx_el)
+        if self.has_lm:
+            R = R + phase(eps, fields[2], tests[2], dx_lm)
+        self.residual_ufl = R
+        self.R = fem.form(R)
+        self.Jform = fem.form(ufl.derivative(R, self.w, ufl.TrialFunction(self.W)))
+        # Reaction: the residual tested with the x-indicator of the right grip's dofs.
+        self.w_react = fem.Function(self.W)
+        self.reaction_form = fem.form(ufl.replace(R, {test: self.w_react}))
+        self.detF_expr = compat.expression(J, compat.quadrature_points(quadrature_degree))
+        self._lm_forms = []
+        if self.has_lm:
+            p_l = fields[2]
+            self._lm_forms = [(t, fem.form(p_l * dx(t)), fem.form(one * dx(t)), fem.form(J * dx(t)))
+                              for t in ms.lm_clusters]
+        self.timings["forms"] = self.timings.get("forms", 0.0) + time.perf_counter() - t0
+
+        self._setup_bcs()
+        self._lm_dofs = []
+        if self.has_lm:
+            Q, to_W = self.W.sub(2).collapse()
+            to_W = np.asarray(to_W)
+            dx_plain = ufl.Measure("dx", domain=mesh, subdomain_data=ms.cell_tags)
+            self._lm_dofs = [to_W[touched_dofs(Q, dx_plain, [t])] for t in ms.lm_clusters]
+        self.A = fem.petsc.create_matrix(self.Jform)
+        self.b = fem.petsc.create_vector(self.R)
+        self.dw = self.A.createVecRight()
+        ksp = PETSc.KSP().create(self.comm)
+        ksp.setOperators(self.A)
+        ksp.setOptionsPrefix(options_prefix)
+        opts = PETSc.Options()
+        opts[f"{options_prefix}ksp_type"] = "preonly"
+        opts[f"{options_prefix}pc_type"] = "lu"
+        opts[f"{options_prefix}pc_factor_mat_solver_type"] = "mumps"
+        opts[f"{options_prefix}mat_mumps_icntl_14"] = 200   # workspace headroom for pivoting
+        opts[f"{options_prefix}mat_mumps_icntl_24"] = 1     # detect null pivots instead of dying
+        ksp.setFromOptions()
+        self.ksp = ksp
+        self.solver_options = {"mechanics": "direct", "ksp_type": "preonly", "pc_type": "lu",
+                               "factor": "mumps", "quadrature_degree": quadrature_degree,
+                               "newton_rtol": rtol, "newton_atol": atol, "newton_max_it": max_it,
+                               "lm_model": "soft_solid", "lm_ratio": lm_ratio}
+
+    # ----------------------------------------------------------------------------------- set-up
+    def _setup_bcs(self):
+        ms, W = self.ms, self.W
+        mesh = ms.mesh
+        fdim = mesh.topology.dim - 1
+        mesh.topology.create_connectivity(fdim, mesh.topology.dim)
+        self.length = float(ms.box_hi[0] - ms.box_lo[0])
+        bcs = []
+
+        def component(i):
+            sub = W.sub(0).sub(i)
+            return sub, sub.collapse()[0]
+
+        (Wx, Vx), (Wy, Vy), (Wz, Vz) = component(0), component(1), component(2)
+        left = facets(ms.facet_tags, T.LEFT)
+        right = facets(ms.facet_tags, T.RIGHT)
+        zero_x = fem.Function(Vx)
+        bcs.append(fem.dirichletbc(zero_x, fem.locate_dofs_topological((Wx, Vx), fdim, left), Wx))
+        self.u_right = fem.Function(Vx)
+        right_dofs = fem.locate_dofs_topological((Wx, Vx), fdim, right)
+        bcs.append(fem.dirichletbc(self.u_right, right_dofs, Wx))
+        self.w_react.x.array[right_dofs[0]] = 1.0
+        if "y" in ms.mirror:
+            dofs = fem.locate_dofs_topological((Wy, Vy), fdim, facets(ms.facet_tags, [T.SYM_Y]))
+            bcs.append(fem.dirichletbc(fem.Function(Vy), dofs, Wy))
+        if "z" in ms.mirror:
+            dofs = fem.locate_dofs_topological((Wz, Vz), fdim, facets(ms.facet_tags, [T.SYM_Z]))
+            bcs.append(fem.dirichletbc(fem.Function(Vz), dofs, Wz))
+        lo, hi = ms.box_lo, ms.box_hi
+        tol = 1e-8 * max(1.0, float(np.max(np.abs(hi - lo))))
+
+        def corner(y, z):
+            return lambda x: (np.abs(x[0] - lo[0]) < tol) & (np.abs(x[1] - y) < tol) & (np.abs(x[2] - z) < tol)
+
+        pins = []
+        if "y" not in ms.mirror:
+            pins.append((Wy, Vy, corner(lo[1], lo[2])))            # translation y
+        if "z" not in ms.mirror:
+            pins.append((Wz, Vz, corner(lo[1], lo[2])))            # translation z
+            if "y" not in ms.mirror:
+                pins.append((Wz, Vz, corner(hi[1], lo[2])))        # rotation about x
+        for Wi, Vi, where in pins:
+            dofs = fem.locate_dofs_geometrical((Wi, Vi), where)
+            if self.comm.allreduce(len(dofs[0]), op=MPI.SUM) == 0:
+                raise RuntimeError("rigid-motion pin: box corner is not a mesh vertex")
+            bcs.append(fem.dirichletbc(fem.Function(Vi), dofs, Wi))
+        # Pressure dofs outside their own phase carry no equation: fix them to zero.
+        dx = ufl.Measure("dx", domain=mesh, subdomain_data=ms.cell_tags)
+        phases = [(1, [T.ELASTOMER])]
+        if self.has_lm:
+            phases.append((2, list(ms.lm_clusters)))
+        for i, phase_tags in phases:
+            Q, to_W = W.sub(i).collapse()
+            n_local = Q.dofmap.index_map.size_local + Q.dofmap.index_map.num_ghosts
+            idle = np.setdiff1d(np.arange(n_local, dtype=np.int32), touched_dofs(Q, dx, phase_tags))
+            if self.comm.allreduce(len(idle), op=MPI.SUM):
+                to_W = np.asarray(to_W, dtype=np.int32)
+                bcs.append(fem.dirichletbc(fem.Function(Q), [to_W[idle], idle], W.sub(i)))
+        self.bcs = bcs
+
+    # ---------------------------------------------------------------------------------- loading
+    def set_stretch(self, lam: float) -> None:
+        self.u_right.x.array[:] = (lam - 1.0) * self.length
+
+    def initial_guess(self, lam: float, lam_prev: float, lam_prev2: float | None) -> None:
+        """Predictor for the next load level.
+
+        With two accepted states: linear extrapolation in λ. With one (the first step): the last
+        state plus the increment of the homogeneous incompressible stretch,
+        u = ((λ−1)x, (λ^(−1/2)−1)(y−y_c), (λ^(−1/2)−1)(z−z_c)), p = (λ⁻¹ − λ²)/3 (times ε in the LM).
+        """
+        if lam_prev2 is not None:
+            r = (lam - lam_prev) / (lam_prev - lam_prev2)
+            self.w.x.array[:] = self.w_prev.x.array + r * (self.w_prev.x.array - self.w_prev2.x.array)
+            self.w.x.scatter_forward()
+            return
+        self.w.x.array[:] = self.w_prev.x.array
+        yc = 0.0 if "y" in self.ms.mirror else 0.5 * (self.ms.box_lo[1] + self.ms.box_hi[1])
+        zc = 0.0 if "z" in self.ms.mirror else 0.5 * (self.ms.box_lo[2] + self.ms.box_hi[2])
+        x0 = self.ms.box_lo[0]
+        a1 = (lam - 1.0) - (lam_prev - 1.0)
+        a2 = lam ** -0.5 - lam_prev ** -0.5
+        V0, to_W = self.W.sub(0).collapse()
+        du = fem.Function(V0)
+        du.interpolate(lambda x: np.vstack([a1 * (x[0] - x0), a2 * (x[1] - yc), a2 * (x[2] - zc)]))
+        self.w.x.array[np.asarray(to_W)] += du.x.array
+        dp = (1.0 / lam - lam ** 2) / 3.0 - (1.0 / lam_prev - lam_prev ** 2) / 3.0
+        for i, scale in ((1, 1.0), (2, self.lm_ratio)) if self.has_lm else ((1, 1.0),):
+            _, to_Q = self.W.sub(i).collapse()
+            self.w.x.array[np.asarray(to_Q)] += scale * dp
+        self.w.x.scatter_forward()
+
+    def accept(self) -> None:
+        self.w_prev2.x.array[:] = self.w_prev.x.array
+        self.w_prev.x.array[:] = self.w.x.array
+
+    def restore(self) -> None:
+        self.w.x.array[:] = self.w_prev.x.array
+
+    # ----------------------------------------------------------------------------------- Newton
+    def _assemble_residual(self):
+        b = self.b
+        with b.localForm() as loc:
+            loc.set(0.0)
+        fem.petsc.assemble_vector(b, self.R)
+        x = compat.petsc_vec(self.w)
+        fem.petsc.apply_lifting(b, [self.Jform], [self.bcs], [x], -1.0)
+        b.ghostUpdate(addv=PETSc.InsertMode.ADD, mode=PETSc.ScatterMode.REVERSE)
+        fem.petsc.set_bc(b, self.bcs, x, -1.0)
+        return b.norm()
+
+    def newton(self) -> NewtonOutcome:
+        """Solve the current load level from the current state ``w`` (collective)."""
+        tm = self.timings
+        x = compat.petsc_vec(self.w)
+        t0 = time.perf_counter()
+        r0 = self._assemble_residual()
+        tm["assembly"] = tm.get("assembly", 0.0) + time.perf_counter() - t0
+        r = r0
+        if not np.isfinite(r0):
+            return NewtonOutcome(False, 0, r0, "nan")
+        for it in range(1, self.max_it + 1):
+            t0 = time.perf_counter()
+            self.A.zeroEntries()
+            fem.petsc.assemble_matrix(self.A, self.Jform, self.bcs)
+            self.A.assemble()
+            t1 = time.perf_counter()
+            tm["assembly"] = tm.get("assembly", 0.0) + t1 - t0
+            self.ksp.setOperators(self.A)
+            try:
+                self.ksp.setUp()
+            except PETSc.Error:
+                return NewtonOutcome(False, it, r, "linear_solver")
+            t2 = time.perf_counter()
+            tm["factorisation"] = tm.get("factorisation", 0.0) + t2 - t1
+            self.ksp.solve(self.b, self.dw)
+            tm["solve"] = tm.get("solve", 0.0) + time.perf_counter() - t2
+            if self.ksp.getConvergedReason() <= 0:
+                return NewtonOutcome(False, it, r, "linear_solver")
+            x.axpy(-1.0, self.dw)
+            self.w.x.scatter_forward()
+            t0 = time.perf_counter()
+            r = self._assemble_residual()
+            tm["assembly"] = tm.get("assembly", 0.0) + time.perf_counter() - t0
+            if not np.isfinite(r):
+                return NewtonOutcome(False, it, r, "nan")
+            if r <= max(self.rtol * r0, self.atol):
+                return NewtonOutcome(True, it, r, "converged")
+            if r > 1e6 * max(r0, self.atol):
+                return NewtonOutcome(False, it, r, "diverged")
+        return NewtonOutcome(False, self.max_it, r, "max_it")
+
+    # ------------------------------------------------------------------------------ diagnostics
+    def reaction(self) -> float:
+        """x-force on the right grip of the reduced model (dimensionless, μR²)."""
+        return assemble(self.comm, self.reaction_form)
+
+    def min_det_f(self) -> float:
+        mesh = self.ms.mesh
+        n = mesh.topology.index_map(3).size_local
+        vals = compat.eval_expression(self.detF_expr, mesh, np.arange(n, dtype=np.int32))
+        local = float(np.min(vals)) if vals.size else np.inf
+        return global_min(self.comm, local)
+
+    def lm_state(self) -> list[dict]:
+        """Per LM cluster: mean pressure, pressure spread (max − min over its dofs) and volume
+        change ∫(J − 1)/V, all dimensionless."""
+        out = []
+        if not self.has_lm:
+            return out
+        vals = self.w.x.array
+        for (tag, p_form, vol_form, j_form), dofs in zip(self._lm_forms, self._lm_dofs):
+            vol = assemble(self.comm, vol_form)
+            mean = assemble(self.comm, p_form) / vol
+            lo = global_min(self.comm, float(vals[dofs].min()) if len(dofs) else np.inf)
+            hi = global_max(self.comm, float(vals[dofs].max()) if len(dofs) else -np.inf)
+            out.append({"tag": tag, "pressure": mean, "spread": hi - lo,
+                        "volume_change": assemble(self.comm, j_form) / vol - 1.0})
+        return out
+
+    @property
+    def dofs(self) -> int:
+        im = self.W.dofmap.index_map
+        return im.size_global * self.W.dofmap.index_map_bs
+
+    def destroy(self):
+        self.ksp.destroy()
+        self.A.destroy()
+        self.b.destroy()
+        self.dw.destroy()

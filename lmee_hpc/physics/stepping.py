@@ -1,0 +1,79 @@
+"""Adaptive load stepping: reach every requested λ, never accept an unconverged state.
+
+From the last accepted λ the stepper tries the whole way to the next reported λ. A failed attempt
+(Newton not converged, NaN, linear-solver failure, or det F ≤ 0 anywhere) restores the last
+accepted state and halves Δλ; after two easy successes in a row Δλ doubles again (never past the
+next reported λ). When Δλ would fall below ``min_increment`` or the halvings of one step exceed
+``max_cutbacks`` the run fails with a classified error naming λ.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+from ..errors import ElementInverted, LinearSolverFailed, NewtonDiverged, RunTimeout
+
+
+@dataclass
+class StepStats:
+    lam: float
+    newton_iterations: int
+    cutbacks: int
+    substeps: int
+
+
+def advance(mech, lam_from: float, lam_to: float, history: list[float], *, min_increment: float,
+            max_cutbacks: int, deadline: float | None = None) -> StepStats:
+    """Drive ``mech`` from the accepted state at ``lam_from`` to ``lam_to`` (collective).
+
+    ``history`` holds the accepted λ values so far (for the predictor) and is extended in place.
+    """
+    lam = lam_from
+    dlam = lam_to - lam_from
+    its = cut = sub = 0
+    easy = 0
+    last_reason = ""
+    while abs(lam_to - lam) > 1e-14 * max(1.0, abs(lam_to)):
+        if deadline is not None and time.monotonic() > deadline:
+            raise RunTimeout(f"wall-time budget exhausted at λ = {lam:.6g}", lam=lam)
+        if abs(dlam) > abs(lam_to - lam):
+            dlam = lam_to - lam
+        target = lam + dlam
+        prev2 = history[-2] if len(history) >= 2 else None
+        mech.initial_guess(target, history[-1], prev2)
+        mech.set_stretch(target)
+        out = mech.newton()
+        its += out.iterations
+        inverted = False
+        if out.converged:
+            inverted = mech.min_det_f() <= 0.0
+        if out.converged and not inverted:
+            mech.accept()
+            history.append(target)
+            lam = target
+            sub += 1
+            easy = easy + 1 if out.iterations <= 4 else 0
+            if easy >= 2:
+                dlam *= 2.0
+                easy = 0
+            continue
+        # failed attempt: back to the last accepted state, halve the increment
+        last_reason = "inverted" if inverted else out.reason
+        mech.restore()
+        cut += 1
+        easy = 0
+        dlam *= 0.5
+        if abs(dlam) < min_increment or cut > max_cutbacks:
+            where = f"λ = {lam + 2 * dlam:.6g} (last accepted λ = {lam:.6g}, Δλ = {2 * dlam:.3g})"
+            if last_reason == "inverted":
+                raise ElementInverted(f"det F ≤ 0 in a converged state at {where}: elements "
+                                      "fold; refine the mesh at necks (mesh.neck_refinement) "
+                                      "or lower lambda_max", lam=lam)
+            if last_reason == "linear_solver":
+                raise LinearSolverFailed(f"MUMPS factorisation/solve failed at {where}", lam=lam)
+            raise NewtonDiverged(f"Newton did not converge at {where} after {cut} cut-backs "
+                                 f"(last: {last_reason}, residual {out.residual:.3g}); try more "
+                                 "load steps, a finer mesh or a larger lm_ratio", lam=lam,
+                                 reason=last_reason)
+    return StepStats(lam=lam, newton_iterations=its, cutbacks=cut, substeps=sub)

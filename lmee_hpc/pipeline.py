@@ -1,0 +1,203 @@
+"""One run: spec → geometry → mesh → mechanics → electrostatics → :class:`RunResult`.
+
+Collective over ``comm``: every rank calls :func:`run_scene` with the same spec; every rank gets
+the same result (rank 0's record is the one to store).
+
+Internally everything is dimensionless — lengths / R, stresses / μ, conductivity 1 — and the
+record carries both forms: Ω = Ω̂/(σR), P = μ·P̂. A scene scaled by any factor therefore gives the
+same ΔΩ/Ω0 by construction, and meshing never sees metres (gmsh/OCC tolerances are absolute).
+
+Stage pruning: λ_max = 1 builds no mechanics at all; fields are gathered only when asked; mirror
+planes of the scene are used unless ``mesh.symmetry = "none"``.
+
+Gauge factor: G = d(ΔΩ/Ω0)/dλ at λ = 1, the slope at the origin of the least-squares quadratic
+ΔΩ/Ω0 ≈ G(λ−1) + c(λ−1)² through (1, 0) and the first (up to three) load steps. It is exact for
+Pouillet's law λ² − 1 (G = 2); with one step it is the secant.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import resource
+import time
+
+import numpy as np
+from mpi4py import MPI
+
+from . import __version__
+from .errors import LmeeError, QualityCheckFailed
+from .result import RunResult, StepRecord
+from .spec.scene import SceneSpec
+
+#: LM volume must be kept to this relative accuracy (the P1 pressure test space contains the
+#: constant, so ∫(J − 1) = 0 up to the Newton tolerance).
+LM_VOLUME_TOL = 1e-6
+
+_log = logging.getLogger("lmee_hpc.pipeline")
+
+
+def gauge_factor(lams, dRs) -> tuple[float | None, str]:
+    """Slope at λ = 1 of the quadratic through the origin fitted to the first ≤ 3 points."""
+    pts = [(l - 1.0, d) for l, d in zip(lams, dRs) if abs(l - 1.0) > 0][:3]
+    if not pts:
+        return None, "none (no load step)"
+    x = np.array([p[0] for p in pts])
+    y = np.array([p[1] for p in pts])
+    if len(pts) == 1:
+        return float(y[0] / x[0]), "secant over the first step"
+    A = np.vstack([x, x * x]).T
+    coef, *_ = np.linalg.lstsq(A, y, rcond=None)
+    return float(coef[0]), f"quadratic through the origin, first {len(pts)} steps"
+
+
+def run_scene(spec: SceneSpec, comm: MPI.Comm = MPI.COMM_WORLD, progress=None) -> RunResult:
+    """Run one scene (collective). Raises an :class:`~lmee_hpc.errors.LmeeError` subclass."""
+    from .geometry import build_scene
+
+    t_start = time.perf_counter()
+    t0 = time.perf_counter()
+    scene = build_scene(spec.geometry)
+    timings = {"geometry": time.perf_counter() - t0}
+    return solve_scene(spec, scene, comm, progress=progress, timings=timings, t_start=t_start)
+
+
+def solve_scene(spec: SceneSpec, scene, comm: MPI.Comm = MPI.COMM_WORLD, progress=None,
+                timings: dict | None = None, t_start: float | None = None) -> RunResult:
+    """Mesh and solve a ready :class:`~lmee_hpc.geometry.scene.Scene` (collective)."""
+    from . import compat
+    from .mesh import build_mesh
+    from .physics.electrostatics import Electrostatics
+    from .physics.mechanics import Mechanics
+    from .physics.stepping import advance
+
+    logging.getLogger("ffcx").setLevel(logging.WARNING)
+    logging.getLogger("UFL").setLevel(logging.WARNING)
+    t_start = time.perf_counter() if t_start is None else t_start
+    timings = {} if timings is None else timings
+    sol, ld, mat = spec.solver, spec.loading, spec.material
+    deadline = None if sol.timeout_s is None else time.monotonic() + sol.timeout_s
+    R, mu, sigma = spec.geometry.radius, mat.mu, mat.sigma
+
+    ms = build_mesh(scene, spec.mesh, comm)
+    timings["mesh"] = ms.seconds
+    factor = ms.symmetry_factor
+    area = float(np.prod((ms.box_hi - ms.box_lo)[1:]))  # reduced cross-section, R²
+    need_mechanics = ld.lambda_max != 1.0
+    mech = None
+    if need_mechanics:
+        mech = Mechanics(ms, lm_ratio=mat.lm_ratio, quadrature_degree=sol.quadrature_degree,
+                         rtol=sol.newton_rtol, atol=sol.newton_atol, max_it=sol.newton_max_it,
+                         timings=timings)
+    es = Electrostatics(ms, mech, degree=sol.electro_degree,
+                        rtol=sol.electro_rtol, timings=timings)
+    omega0_hat = es.resistance() / factor
+    steps: list[StepRecord] = []
+    lams = [1.0 + (ld.lambda_max - 1.0) * i / ld.steps for i in range(1, ld.steps + 1)]
+    history = [1.0]
+    pressure_ok = True
+    try:
+        for i, lam in enumerate(lams if need_mechanics else []):
+            st = advance(mech, history[-1], lam, history, min_increment=ld.min_increment,
+                         max_cutbacks=ld.max_cutbacks, deadline=deadline)
+            omega_hat = es.resistance() / factor
+            lm = mech.lm_state()
+            stress_hat = mech.reaction() / area
+            rec = StepRecord(
+                lam=lam, omega=omega_hat / (sigma * R), dR=omega_hat / omega0_hat - 1.0,
+                stress=stress_hat * mu, stress_dimless=stress_hat,
+                lm_pressure=[c["pressure"] for c in lm],
+                lm_pressure_spread=[c["spread"] for c in lm],
+                min_det_f=mech.min_det_f(),
+                lm_volume_change=max((abs(c["volume_change"]) for c in lm), default=0.0),
+                newton_iterations=st.newton_iterations, cutbacks=st.cutbacks,
+                electro_iterations=es.iterations)
+            _check_step(rec)
+            steps.append(rec)
+            if progress is not None and comm.rank == 0:
+                progress(i + 1, len(lams), lam)
+    finally:
+        if mech is not None:
+            mech.destroy()
+    fields = {}
+    if spec.outputs.fields:
+        t0 = time.perf_counter()
+        fields = _gather_fields(ms, es, mech, comm)
+        timings["io"] = timings.get("io", 0.0) + time.perf_counter() - t0
+    es.destroy()
+
+    G, fit = gauge_factor([s.lam for s in steps], [s.dR for s in steps])
+    last = steps[-1] if steps else None
+    dR_max = last.dR if last else 0.0
+    secant = (dR_max / (ld.lambda_max - 1.0)) if last and ld.lambda_max != 1.0 else None
+    path = scene.path
+    peak_kb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+    memory = comm.allreduce(peak_kb / 1024.0, op=MPI.MAX)
+    versions = compat.versions()
+    versions.update({"gmsh": ms.gmsh_version, "lmee_hpc": __version__})
+    solver_options = dict(mech.solver_options) if mech else {"mechanics": "skipped (λ_max = 1)"}
+    solver_options.update({"electrostatics": "cg+boomeramg", "electro_degree": sol.electro_degree,
+                           "electro_rtol": sol.electro_rtol})
+    timings["total"] = time.perf_counter() - t_start
+    return RunResult(
+        family=scene.family,
+        params=spec.geometry.model_dump(exclude={"family"}),
+        radius=R, mu=mu, sigma=sigma, length=scene.length * R,
+        omega0=omega0_hat / (sigma * R), omega0_dimless=omega0_hat,
+        gauge_factor=G, gauge_fit=fit, lambda_max=ld.lambda_max,
+        dR_at_lambda_max=dR_max, secant_at_lambda_max=secant,
+        gamma=float(scene.family_gamma),
+        gamma_path=None if path is None else float(path.gamma_path),
+        tortuosity=None if path is None else float(path.tortuosity),
+        n_necks=None if path is None else int(path.n_necks),
+        neck_radii=[] if path is None else [float(a) for a in path.neck_radii],
+        n_droplets=scene.n_droplets,
+        adjusted_pairs=[vars(a) for a in scene.adjusted],
+        steps=steps,
+        dofs={"mechanics": mech.dofs if mech else 0, "electrostatics": es.dofs},
+        cells=ms.mesh.topology.index_map(3).size_global,
+        h=spec.mesh.h, symmetry=list(ms.mirror),
+        timings=timings, wall_time_s=timings["total"], versions=versions,
+        solver_options=solver_options, ranks=comm.size, memory_peak_mb=memory,
+        checks={"mesh_volumes": ms.volumes, "min_det_f": min((s.min_det_f for s in steps), default=1.0),
+                "max_lm_volume_change": max((s.lm_volume_change for s in steps), default=0.0),
+                "max_lm_pressure_spread": max((max(s.lm_pressure_spread, default=0.0)
+                                               for s in steps), default=0.0),
+                "resistance_bound": "Ω_h ≤ Ω (conforming energy: conductance over-estimated)"},
+        fields=fields,
+    )
+
+
+def _check_step(rec: StepRecord) -> None:
+    values = [rec.omega, rec.dR, rec.stress, rec.min_det_f, rec.lm_volume_change,
+              *rec.lm_pressure, *rec.lm_pressure_spread]
+    if not all(math.isfinite(v) for v in values):
+        raise QualityCheckFailed(f"non-finite value in the state at λ = {rec.lam:.6g}", lam=rec.lam)
+    if rec.lm_volume_change > LM_VOLUME_TOL:
+        raise QualityCheckFailed(f"liquid-metal volume changed by {rec.lm_volume_change:.2e} at "
+                                 f"λ = {rec.lam:.6g} (allowed {LM_VOLUME_TOL:g})", lam=rec.lam)
+
+
+def _gather_fields(ms, es, mech, comm) -> dict:
+    """Point values of displacement (in R), pressure (/μ) and potential at the dofs, on rank 0."""
+    out = {}
+    V = es.V
+    n = V.dofmap.index_map.size_local
+    xs = comm.gather(V.tabulate_dof_coordinates()[:n], root=0)
+    phis = comm.gather(es.phi.x.array[:n].copy(), root=0)
+    if comm.rank == 0:
+        out["potential_points"] = np.vstack(xs)
+        out["potential"] = np.concatenate(phis)
+    if mech is not None:
+        V0, to_W = mech.W.sub(0).collapse()
+        m = V0.dofmap.index_map.size_local
+        u = mech.w.x.array[np.asarray(to_W)].reshape(-1, 3)[:m]
+        pts = comm.gather(V0.tabulate_dof_coordinates()[:m], root=0)
+        us = comm.gather(u.copy(), root=0)
+        if comm.rank == 0:
+            out["displacement_points"] = np.vstack(pts)
+            out["displacement"] = np.vstack(us)
+    return out
+
+
+__all__ = ["run_scene", "solve_scene", "gauge_factor", "LmeeError"]
