@@ -111,9 +111,9 @@ class _Live:
 class _Heartbeat(threading.Thread):
     """Renews the lease every lease/3 s; sets ``live.lost`` when the attempt is no longer ours."""
 
-    def __init__(self, store: Store, claim: queue.Claim, live: _Live, log_path: str):
+    def __init__(self, store: Store, claim: queue.Claim, live: _Live):
         super().__init__(daemon=True, name=f"heartbeat-{claim.run_id[:8]}")
-        self.store, self.claim, self.live, self.log_path = store, claim, live, log_path
+        self.store, self.claim, self.live = store, claim, live
         self.halt = threading.Event()
         self.interval = max(0.05, claim.lease_s / 3.0)
 
@@ -346,7 +346,7 @@ def _one_run(store, pipeline, claim, group, groot, display, live, summary) -> No
             root_logger.setLevel(logging.INFO)
         log.info("== run %s attempt %d on %s (pid %d); params %s", claim.run_id, claim.attempt,
                  socket.gethostname(), os.getpid(), _params_text(claim.params))
-        hb = _Heartbeat(store, claim, live, str(log_path))
+        hb = _Heartbeat(store, claim, live)
         hb.start()
         display.start(claim)
 

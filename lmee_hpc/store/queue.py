@@ -196,8 +196,7 @@ def _mine(c: Claim):
     return (Run.run_id == c.run_id, Run.claim_token == c.token, Run.state == RUNNING)
 
 
-def heartbeat(store: Store, c: Claim, progress: tuple[int, int, float] | None = None,
-              log_path: str | None = None) -> bool:
+def heartbeat(store: Store, c: Claim, progress: tuple[int, int, float] | None = None) -> bool:
     """Renew the lease (and record progress). False: the attempt is no longer ours (lease taken
     over, run cancelled) and the worker must stop it."""
     now = time.time()
@@ -205,8 +204,6 @@ def heartbeat(store: Store, c: Claim, progress: tuple[int, int, float] | None = 
     if progress is not None:
         values.update(progress_step=progress[0], progress_steps=progress[1],
                       progress_lambda=progress[2])
-    if log_path is not None:
-        values["log_path"] = log_path
     with store.write() as s:
         return s.execute(update(Run).where(*_mine(c)).values(**values)).rowcount == 1
 
