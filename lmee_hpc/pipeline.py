@@ -59,6 +59,8 @@ def run_scene(spec: SceneSpec, comm: MPI.Comm = MPI.COMM_WORLD, progress=None) -
     t0 = time.perf_counter()
     scene = build_scene(spec.geometry)
     timings = {"geometry": time.perf_counter() - t0}
+    if not getattr(scene, "percolates", True):
+        return _not_percolating(spec, scene, comm, timings, t_start)
     return solve_scene(spec, scene, comm, progress=progress, timings=timings, t_start=t_start)
 
 
@@ -86,7 +88,7 @@ def solve_scene(spec: SceneSpec, scene, comm: MPI.Comm = MPI.COMM_WORLD, progres
     need_mechanics = ld.lambda_max != 1.0
     mech = None
     if need_mechanics:
-        mech = Mechanics(ms, lm_ratio=mat.lm_ratio, quadrature_degree=sol.quadrature_degree,
+        mech = Mechanics(ms, lm_model=mat.lm_model, lm_ratio=mat.lm_ratio, quadrature_degree=sol.quadrature_degree,
                          rtol=sol.newton_rtol, atol=sol.newton_atol, max_it=sol.newton_max_it,
                          timings=timings)
     es = Electrostatics(ms, mech, degree=sol.electro_degree,
@@ -166,6 +168,29 @@ def solve_scene(spec: SceneSpec, scene, comm: MPI.Comm = MPI.COMM_WORLD, progres
                 "resistance_bound": "Ω_h ≤ Ω (conforming energy: conductance over-estimated)"},
         fields=fields,
     )
+
+
+def _not_percolating(spec, scene, comm, timings, t_start) -> RunResult:
+    """A sample with no electrode-to-electrode path: a result (Ω = ∞), not a failure."""
+    from . import compat
+    timings["total"] = time.perf_counter() - t_start
+    net = getattr(scene, "network", None)
+    return RunResult(
+        family=scene.family, params=spec.geometry.model_dump(exclude={"family"}),
+        radius=spec.geometry.radius, mu=spec.material.mu, sigma=spec.material.sigma,
+        length=scene.length * spec.geometry.radius, omega0=math.inf, omega0_dimless=math.inf,
+        gauge_factor=None, gauge_fit="none (does not percolate)",
+        lambda_max=spec.loading.lambda_max, dR_at_lambda_max=None, secant_at_lambda_max=None,
+        gamma=float(scene.family_gamma), gamma_path=None, tortuosity=None, n_necks=None,
+        neck_radii=[], n_droplets=int(len(net.centres)) if net is not None and hasattr(net, "centres")
+        else scene.n_droplets, adjusted_pairs=[vars(a) for a in scene.adjusted], steps=[],
+        dofs={"mechanics": 0, "electrostatics": 0}, cells=0, h=spec.mesh.h, symmetry=[],
+        timings=timings, wall_time_s=timings["total"],
+        versions={**compat.versions(), "lmee_hpc": __version__},
+        solver_options={"mechanics": "skipped (does not percolate)"}, ranks=comm.size,
+        memory_peak_mb=comm.allreduce(
+            resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0, op=MPI.MAX),
+        checks={}, percolates=False)
 
 
 def _check_step(rec: StepRecord) -> None:

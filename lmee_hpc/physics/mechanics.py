@@ -2,21 +2,36 @@
 
 Dimensionless: lengths / R, stresses / μ (so μ = 1 in the elastomer).
 
-Discretisation (DESIGN.md §2, "soft incompressible solid"): the liquid metal is a neo-Hookean
-solid with shear modulus ε (= μ_LM/μ), incompressible like the elastomer. Taylor–Hood:
-displacement P2, and TWO P1 pressures, p_e used only in elastomer cells and p_l only in
-liquid-metal cells. The true pressure jumps across the interface (by the surface traction of the
-soft phase); a single continuous pressure would smear that jump. Dofs of each pressure outside its
-phase are fixed to 0. Scenes without liquid metal carry p_e only.
+Elastomer: incompressible neo-Hookean, Taylor–Hood (displacement P2, pressure p_e P1 used only in
+elastomer cells; its dofs outside the elastomer are fixed to 0).
+
+Liquid metal, two discretisations (DESIGN.md §2):
+
+``fluid_cavity`` (default; the hydrostatic-fluid elements of commercial codes). Each connected LM
+cluster c is a cavity of the elastomer filled with an incompressible fluid of uniform pressure
+P_c, one unknown per cluster, that keeps the cluster's volume:
+
+    Π(u, p_e, P) = ∫_E W(F) − p_e (J − 1) dV − Σ_c P_c (V_c(u) − V_c⁰),   V_c(u) = ∫_{LM_c} J dV.
+
+V_c depends only on the cluster's boundary motion (det ∇φ is a null Lagrangian, and the cubic
+J is integrated exactly), so the displacement dofs inside the liquid metal carry no mechanics:
+their rows are replaced by a harmonic extension ∫_LM ∇u:∇v = 0 that moves the LM mesh with
+its boundary, used only to pull electrostatics back to the reference mesh. Each Newton step
+factorises the sparse Jacobian A once (MUMPS) and eliminates the m cluster pressures through
+the m×m Schur complement S = Bᵀ A⁻¹ B, B_c = ∂V_c/∂u (m + 1 cheap re-solves).
+
+``soft_solid``. The LM is a neo-Hookean solid of shear modulus ε = μ_LM/μ, incompressible, with
+its own P1 pressure p_l in LM cells only, so the pressure may jump across the interface. Converges
+to the fluid as ε → 0 (check C6), but its near-zero shear lets the LM mesh distort at large
+stretch; it is kept as the independent check of the fluid model.
 
 Boundary conditions: u_x = 0 on x = 0, u_x = (λ − 1)L on x = L, end faces free to contract,
-lateral faces traction-free, u·n = 0 on mirror planes, and rigid motions the symmetry leaves
-(translations y, z and the rotation about x) removed by pinning box corners on x = 0 — pins that
-carry no load in the exact solution.
+lateral faces traction-free, u·n = 0 on mirror planes, and the rigid motions the symmetry leaves
+(translations y, z; rotation about x) removed by pinning box corners on x = 0 — pins that carry no
+load in the exact solution.
 
-Each Newton step solves the Jacobian with MUMPS (LU). Convergence is declared only if the
-residual norm falls below max(rtol·‖r₀‖, atol); NaN, growth or a failed factorisation abort the
-attempt (the load stepper then cuts Δλ back).
+Convergence is declared only if the residual norm (including the volume constraints) falls below
+max(rtol·‖r₀‖, atol); NaN, growth or a failed factorisation abort the attempt.
 """
 
 from __future__ import annotations
@@ -36,6 +51,8 @@ from ..mesh import tags as T
 from .dofs import assemble, facets, global_max, global_min, touched_dofs
 from .kinematics import deformation_gradient, isochoric_neo_hookean
 
+LM_MODELS = ("fluid_cavity", "soft_solid")
+
 
 @dataclass
 class NewtonOutcome:
@@ -50,16 +67,20 @@ class Mechanics:
 
     Args:
         ms: meshed scene (lengths in R).
-        lm_ratio: ε = μ_LM/μ.
+        lm_model: "fluid_cavity" or "soft_solid".
+        lm_ratio: ε = μ_LM/μ (soft_solid only).
         quadrature_degree: quadrature degree of the hyperelastic forms (set deliberately: the
             estimated degree of these forms is far too high).
         rtol, atol, max_it: Newton controls (atol on the dimensionless residual norm).
         timings: dict to which stage times are added.
     """
 
-    def __init__(self, ms, lm_ratio: float = 1e-4, quadrature_degree: int = 4,
-                 rtol: float = 1e-9, atol: float = 1e-11, max_it: int = 25,
-                 timings: dict | None = None, options_prefix: str = "lmee_mech_"):
+    def __init__(self, ms, lm_model: str = "fluid_cavity", lm_ratio: float = 1e-4,
+                 quadrature_degree: int = 4, rtol: float = 1e-9, atol: float = 1e-11,
+                 max_it: int = 25, timings: dict | None = None,
+                 options_prefix: str = "lmee_mech_"):
+        if lm_model not in LM_MODELS:
+            raise ValueError(f"lm_model must be one of {LM_MODELS}")
         self.ms = ms
         self.comm = ms.mesh.comm
         self.timings = timings if timings is not None else {}
@@ -67,10 +88,12 @@ class Mechanics:
         self.lm_ratio = lm_ratio
         mesh = ms.mesh
         self.has_lm = bool(ms.lm_clusters)
+        self.model = lm_model if self.has_lm else "none"
+        self.cavity = self.model == "fluid_cavity"
         t0 = time.perf_counter()
         P2 = compat.element(mesh, "Lagrange", 2, shape=(3,))
         P1 = compat.element(mesh, "Lagrange", 1)
-        parts = [P2, P1, P1] if self.has_lm else [P2, P1]
+        parts = [P2, P1, P1] if self.model == "soft_solid" else [P2, P1]
         self.W = compat.function_space(mesh, compat.mixed_element(parts))
         self.w = fem.Function(self.W)
         self.w_prev = fem.Function(self.W)   # last accepted state
@@ -87,7 +110,6 @@ class Mechanics:
         self.u = u
         F = ufl.variable(deformation_gradient(u))
         J = ufl.det(F)
-        eps = fem.Constant(mesh, compat.ScalarType(lm_ratio))
         one = fem.Constant(mesh, compat.ScalarType(1.0))
 
         def phase(mu, p, q, measure):
@@ -96,9 +118,33 @@ class Mechanics:
             return ufl.inner(P, ufl.grad(v)) * measure - q * (J - 1.0) * measure
 
         R = phase(one, fields[1], tests[1], dx_el)
-        if self.has_lm:
+        n_clusters = len(ms.lm_clusters)
+        # cluster pressures (fluid cavity): one Constant each, and their history
+        self.P = np.zeros(n_clusters)
+        self.P_prev = np.zeros(n_clusters)
+        self.P_prev2 = np.zeros(n_clusters)
+        self._P_const = []
+        self._dV_forms, self._V_forms = [], []
+        if self.model == "soft_solid":
+            eps = fem.Constant(mesh, compat.ScalarType(lm_ratio))
             R = R + phase(eps, fields[2], tests[2], dx_lm)
-        self.residual_ufl = R
+        elif self.cavity:
+            dVdu = ufl.inner(J * ufl.inv(F).T, ufl.grad(v))
+            for tag in ms.lm_clusters:
+                Pc = fem.Constant(mesh, compat.ScalarType(0.0))
+                self._P_const.append(Pc)
+                R = R - Pc * dVdu * dx(tag)
+                self._dV_forms.append(fem.form(dVdu * dx(tag)))
+                self._V_forms.append(fem.form(J * dx(tag)))
+            # Mesh-motion extension of the LM interior: a compressible neo-Hookean energy, whose
+            # −ln J barrier keeps the extension invertible where a harmonic one folds (at the
+            # re-entrant neck creases under large stretch).
+            Fe = deformation_gradient(u)
+            Je = ufl.det(Fe)
+            psi = 0.5 * (ufl.tr(Fe.T * Fe) - 3.0) - ufl.ln(Je) + 0.5 * ufl.ln(Je) ** 2
+            r_ext = ufl.derivative(psi * dx_lm, self.w, test)
+            self._ext_res = fem.form(r_ext)
+            self._ext_jac = fem.form(ufl.derivative(r_ext, self.w, ufl.TrialFunction(self.W)))
         self.R = fem.form(R)
         self.Jform = fem.form(ufl.derivative(R, self.w, ufl.TrialFunction(self.W)))
         # Reaction: the residual tested with the x-indicator of the right grip's dofs.
@@ -107,21 +153,24 @@ class Mechanics:
         self.detF_expr = compat.expression(J, compat.quadrature_points(quadrature_degree))
         self._lm_forms = []
         if self.has_lm:
-            p_l = fields[2]
+            p_l = fields[2] if self.model == "soft_solid" else one
             self._lm_forms = [(t, fem.form(p_l * dx(t)), fem.form(one * dx(t)), fem.form(J * dx(t)))
                               for t in ms.lm_clusters]
         self.timings["forms"] = self.timings.get("forms", 0.0) + time.perf_counter() - t0
 
         self._setup_bcs()
+        plain = ufl.Measure("dx", domain=mesh, subdomain_data=ms.cell_tags)
         self._lm_dofs = []
-        if self.has_lm:
+        if self.model == "soft_solid":
             Q, to_W = self.W.sub(2).collapse()
             to_W = np.asarray(to_W)
-            dx_plain = ufl.Measure("dx", domain=mesh, subdomain_data=ms.cell_tags)
-            self._lm_dofs = [to_W[touched_dofs(Q, dx_plain, [t])] for t in ms.lm_clusters]
+            self._lm_dofs = [to_W[touched_dofs(Q, plain, [t])] for t in ms.lm_clusters]
         self.A = fem.petsc.create_matrix(self.Jform)
+        self.A.setOption(PETSc.Mat.Option.KEEP_NONZERO_PATTERN, True)
         self.b = fem.petsc.create_vector(self.R)
         self.dw = self.A.createVecRight()
+        if self.cavity:
+            self._setup_cavity(plain)
         ksp = PETSc.KSP().create(self.comm)
         ksp.setOperators(self.A)
         ksp.setOptionsPrefix(options_prefix)
@@ -136,7 +185,9 @@ class Mechanics:
         self.solver_options = {"mechanics": "direct", "ksp_type": "preonly", "pc_type": "lu",
                                "factor": "mumps", "quadrature_degree": quadrature_degree,
                                "newton_rtol": rtol, "newton_atol": atol, "newton_max_it": max_it,
-                               "lm_model": "soft_solid", "lm_ratio": lm_ratio}
+                               "lm_model": self.model}
+        if self.model == "soft_solid":
+            self.solver_options["lm_ratio"] = lm_ratio
 
     # ----------------------------------------------------------------------------------- set-up
     def _setup_bcs(self):
@@ -187,7 +238,7 @@ class Mechanics:
         # Pressure dofs outside their own phase carry no equation: fix them to zero.
         dx = ufl.Measure("dx", domain=mesh, subdomain_data=ms.cell_tags)
         phases = [(1, [T.ELASTOMER])]
-        if self.has_lm:
+        if self.model == "soft_solid":
             phases.append((2, list(ms.lm_clusters)))
         for i, phase_tags in phases:
             Q, to_W = W.sub(i).collapse()
@@ -198,6 +249,30 @@ class Mechanics:
                 bcs.append(fem.dirichletbc(fem.Function(Q), [to_W[idle], idle], W.sub(i)))
         self.bcs = bcs
 
+    def _setup_cavity(self, dx):
+        """Rows of the LM-only displacement dofs (extension rows) and the extension matrix."""
+        W = self.W
+        owned = W.dofmap.index_map.size_local * W.dofmap.index_map_bs
+        bc_dofs = np.unique(np.concatenate([bc.dof_indices()[0] for bc in self.bcs]))
+        rows = []
+        for i in range(3):
+            Qi, to_W = W.sub(0).sub(i).collapse()
+            to_W = np.asarray(to_W, dtype=np.int32)
+            lm_only = np.setdiff1d(touched_dofs(Qi, dx, list(self.ms.lm_clusters)),
+                                   touched_dofs(Qi, dx, [T.ELASTOMER]))
+            rows.append(to_W[lm_only])
+        rows = np.setdiff1d(np.concatenate(rows), bc_dofs)
+        self.ext_rows = rows[rows < owned].astype(np.int32)  # owned rows only
+        keep = np.zeros(owned, dtype=bool)
+        keep[self.ext_rows] = True
+        self._not_ext = np.flatnonzero(~keep).astype(np.int32)
+        self.K_ext = fem.petsc.create_matrix(self._ext_jac)
+        self.K_ext.setOption(PETSc.Mat.Option.KEEP_NONZERO_PATTERN, True)
+        self._ext_vec = fem.petsc.create_vector(self._ext_res)
+        self._B = [fem.petsc.create_vector(f) for f in self._dV_forms]  # ghosted: assembled into
+        self._X = [self.A.createVecLeft() for _ in self.ms.lm_clusters]
+        self.V0 = np.array([assemble(self.comm, f) for f in self._V_forms])
+
     # ---------------------------------------------------------------------------------- loading
     def set_stretch(self, lam: float) -> None:
         self.u_right.x.array[:] = (lam - 1.0) * self.length
@@ -207,25 +282,28 @@ class Mechanics:
 
         With two accepted states: linear extrapolation in λ. With one (the first step): the last
         state plus the increment of the homogeneous incompressible stretch,
-        u = ((λ−1)x, (λ^(−1/2)−1)(y−y_c), (λ^(−1/2)−1)(z−z_c)), p = (λ⁻¹ − λ²)/3 (times ε in the LM).
+        u = ((λ−1)x, (λ^(−1/2)−1)(y−y_c), (λ^(−1/2)−1)(z−z_c)), p_e = (λ⁻¹ − λ²)/3.
         """
         if lam_prev2 is not None:
             r = (lam - lam_prev) / (lam_prev - lam_prev2)
             self.w.x.array[:] = self.w_prev.x.array + r * (self.w_prev.x.array - self.w_prev2.x.array)
+            self.P[:] = self.P_prev + r * (self.P_prev - self.P_prev2)
             self.w.x.scatter_forward()
             return
         self.w.x.array[:] = self.w_prev.x.array
+        self.P[:] = self.P_prev
         yc = 0.0 if "y" in self.ms.mirror else 0.5 * (self.ms.box_lo[1] + self.ms.box_hi[1])
         zc = 0.0 if "z" in self.ms.mirror else 0.5 * (self.ms.box_lo[2] + self.ms.box_hi[2])
         x0 = self.ms.box_lo[0]
-        a1 = (lam - 1.0) - (lam_prev - 1.0)
+        a1 = lam - lam_prev
         a2 = lam ** -0.5 - lam_prev ** -0.5
         V0, to_W = self.W.sub(0).collapse()
         du = fem.Function(V0)
         du.interpolate(lambda x: np.vstack([a1 * (x[0] - x0), a2 * (x[1] - yc), a2 * (x[2] - zc)]))
         self.w.x.array[np.asarray(to_W)] += du.x.array
         dp = (1.0 / lam - lam ** 2) / 3.0 - (1.0 / lam_prev - lam_prev ** 2) / 3.0
-        for i, scale in ((1, 1.0), (2, self.lm_ratio)) if self.has_lm else ((1, 1.0),):
+        scales = ((1, 1.0), (2, self.lm_ratio)) if self.model == "soft_solid" else ((1, 1.0),)
+        for i, scale in scales:
             _, to_Q = self.W.sub(i).collapse()
             self.w.x.array[np.asarray(to_Q)] += scale * dp
         self.w.x.scatter_forward()
@@ -233,12 +311,22 @@ class Mechanics:
     def accept(self) -> None:
         self.w_prev2.x.array[:] = self.w_prev.x.array
         self.w_prev.x.array[:] = self.w.x.array
+        self.P_prev2[:] = self.P_prev
+        self.P_prev[:] = self.P
 
     def restore(self) -> None:
         self.w.x.array[:] = self.w_prev.x.array
+        self.P[:] = self.P_prev
 
     # ----------------------------------------------------------------------------------- Newton
+    def _sync_pressures(self):
+        for c, Pc in zip(self.P, self._P_const):
+            Pc.value = c
+
     def _assemble_residual(self):
+        """Residual b (with BC rows) and, for the cavity model, the volume misfits g; returns
+        the norm of (b, g)."""
+        self._sync_pressures()
         b = self.b
         with b.localForm() as loc:
             loc.set(0.0)
@@ -247,12 +335,77 @@ class Mechanics:
         fem.petsc.apply_lifting(b, [self.Jform], [self.bcs], [x], -1.0)
         b.ghostUpdate(addv=PETSc.InsertMode.ADD, mode=PETSc.ScatterMode.REVERSE)
         fem.petsc.set_bc(b, self.bcs, x, -1.0)
-        return b.norm()
+        if not self.cavity:
+            return b.norm()
+        e = self._ext_vec
+        with e.localForm() as loc:
+            loc.set(0.0)
+        fem.petsc.assemble_vector(e, self._ext_res)
+        e.ghostUpdate(addv=PETSc.InsertMode.ADD, mode=PETSc.ScatterMode.REVERSE)
+        rows = self.ext_rows
+        b.array[rows] = e.array[rows]
+        self.g = np.array([assemble(self.comm, f) for f in self._V_forms]) - self.V0
+        return float(np.sqrt(b.norm() ** 2 + np.sum(self.g ** 2)))
+
+    def _assemble_jacobian(self):
+        A = self.A
+        A.zeroEntries()
+        fem.petsc.assemble_matrix(A, self.Jform, self.bcs)
+        A.assemble()
+        if self.cavity:
+            K = self.K_ext
+            K.zeroEntries()
+            fem.petsc.assemble_matrix(K, self._ext_jac)
+            K.assemble()
+            K.zeroRowsLocal(self._not_ext, diag=0.0)
+            A.zeroRowsLocal(self.ext_rows, diag=0.0)
+            A.axpy(1.0, K, structure=PETSc.Mat.Structure.SUBSET_NONZERO_PATTERN)
+            bc_dofs = self._bc_dofs()
+            for Bc, form in zip(self._B, self._dV_forms):
+                with Bc.localForm() as loc:
+                    loc.set(0.0)
+                fem.petsc.assemble_vector(Bc, form)
+                Bc.ghostUpdate(addv=PETSc.InsertMode.ADD, mode=PETSc.ScatterMode.REVERSE)
+                Bc.array[bc_dofs] = 0.0
+                Bc.array[self.ext_rows] = 0.0
+
+    def _bc_dofs(self):
+        if not hasattr(self, "_bc_owned"):
+            owned = self.W.dofmap.index_map.size_local * self.W.dofmap.index_map_bs
+            d = np.unique(np.concatenate([bc.dof_indices()[0] for bc in self.bcs]))
+            self._bc_owned = d[d < owned]
+        return self._bc_owned
+
+    def _solve_update(self) -> bool:
+        """One Newton correction; False if the linear solver failed."""
+        ksp, x = self.ksp, compat.petsc_vec(self.w)
+        t2 = time.perf_counter()
+        ksp.solve(self.b, self.dw)
+        if ksp.getConvergedReason() <= 0:
+            return False
+        if self.cavity:
+            m = len(self._B)
+            for Bc, Xc in zip(self._B, self._X):
+                ksp.solve(Bc, Xc)
+                if ksp.getConvergedReason() <= 0:
+                    return False
+            S = np.array([[self._B[i].dot(self._X[j]) for j in range(m)] for i in range(m)])
+            rhs = self.g - np.array([Bc.dot(self.dw) for Bc in self._B])
+            try:
+                dP = np.linalg.solve(S, rhs)
+            except np.linalg.LinAlgError:
+                return False
+            for Xc, d in zip(self._X, dP):
+                self.dw.axpy(d, Xc)
+            self.P -= dP
+        self.timings["solve"] = self.timings.get("solve", 0.0) + time.perf_counter() - t2
+        x.axpy(-1.0, self.dw)
+        self.w.x.scatter_forward()
+        return True
 
     def newton(self) -> NewtonOutcome:
         """Solve the current load level from the current state ``w`` (collective)."""
         tm = self.timings
-        x = compat.petsc_vec(self.w)
         t0 = time.perf_counter()
         r0 = self._assemble_residual()
         tm["assembly"] = tm.get("assembly", 0.0) + time.perf_counter() - t0
@@ -261,9 +414,7 @@ class Mechanics:
             return NewtonOutcome(False, 0, r0, "nan")
         for it in range(1, self.max_it + 1):
             t0 = time.perf_counter()
-            self.A.zeroEntries()
-            fem.petsc.assemble_matrix(self.A, self.Jform, self.bcs)
-            self.A.assemble()
+            self._assemble_jacobian()
             t1 = time.perf_counter()
             tm["assembly"] = tm.get("assembly", 0.0) + t1 - t0
             self.ksp.setOperators(self.A)
@@ -271,14 +422,9 @@ class Mechanics:
                 self.ksp.setUp()
             except PETSc.Error:
                 return NewtonOutcome(False, it, r, "linear_solver")
-            t2 = time.perf_counter()
-            tm["factorisation"] = tm.get("factorisation", 0.0) + t2 - t1
-            self.ksp.solve(self.b, self.dw)
-            tm["solve"] = tm.get("solve", 0.0) + time.perf_counter() - t2
-            if self.ksp.getConvergedReason() <= 0:
+            tm["factorisation"] = tm.get("factorisation", 0.0) + time.perf_counter() - t1
+            if not self._solve_update():
                 return NewtonOutcome(False, it, r, "linear_solver")
-            x.axpy(-1.0, self.dw)
-            self.w.x.scatter_forward()
             t0 = time.perf_counter()
             r = self._assemble_residual()
             tm["assembly"] = tm.get("assembly", 0.0) + time.perf_counter() - t0
@@ -293,6 +439,7 @@ class Mechanics:
     # ------------------------------------------------------------------------------ diagnostics
     def reaction(self) -> float:
         """x-force on the right grip of the reduced model (dimensionless, μR²)."""
+        self._sync_pressures()
         return assemble(self.comm, self.reaction_form)
 
     def min_det_f(self) -> float:
@@ -303,28 +450,33 @@ class Mechanics:
         return global_min(self.comm, local)
 
     def lm_state(self) -> list[dict]:
-        """Per LM cluster: mean pressure, pressure spread (max − min over its dofs) and volume
-        change ∫(J − 1)/V, all dimensionless."""
+        """Per LM cluster: mean pressure, pressure spread (max − min over its dofs; 0 by
+        construction in the cavity model) and volume change ∫(J − 1)/V, dimensionless."""
         out = []
-        if not self.has_lm:
-            return out
         vals = self.w.x.array
-        for (tag, p_form, vol_form, j_form), dofs in zip(self._lm_forms, self._lm_dofs):
+        for c, (tag, p_form, vol_form, j_form) in enumerate(self._lm_forms):
             vol = assemble(self.comm, vol_form)
-            mean = assemble(self.comm, p_form) / vol
-            lo = global_min(self.comm, float(vals[dofs].min()) if len(dofs) else np.inf)
-            hi = global_max(self.comm, float(vals[dofs].max()) if len(dofs) else -np.inf)
-            out.append({"tag": tag, "pressure": mean, "spread": hi - lo,
+            if self.cavity:
+                mean, spread = float(self.P[c]), 0.0
+            else:
+                dofs = self._lm_dofs[c]
+                mean = assemble(self.comm, p_form) / vol
+                lo = global_min(self.comm, float(vals[dofs].min()) if len(dofs) else np.inf)
+                hi = global_max(self.comm, float(vals[dofs].max()) if len(dofs) else -np.inf)
+                spread = hi - lo
+            out.append({"tag": tag, "pressure": mean, "spread": spread,
                         "volume_change": assemble(self.comm, j_form) / vol - 1.0})
         return out
 
     @property
     def dofs(self) -> int:
         im = self.W.dofmap.index_map
-        return im.size_global * self.W.dofmap.index_map_bs
+        return im.size_global * self.W.dofmap.index_map_bs + len(self.P) * self.cavity
 
     def destroy(self):
-        self.ksp.destroy()
-        self.A.destroy()
-        self.b.destroy()
-        self.dw.destroy()
+        for obj in (self.ksp, self.A, self.b, self.dw):
+            obj.destroy()
+        if self.cavity:
+            self.K_ext.destroy()
+            for v in (self._ext_vec, *self._B, *self._X):
+                v.destroy()

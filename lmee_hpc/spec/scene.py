@@ -171,10 +171,13 @@ Geometry = Annotated[
 
 
 class Material(Strict):
+    lm_model: Literal["fluid_cavity", "soft_solid"] = Field(
+        "fluid_cavity", description="liquid metal as a hydrostatic fluid cavity (one pressure per "
+                                    "cluster, exact volume) or as a soft incompressible solid")
     mu: float = Field(1.0e5, gt=0, le=1e12, description="elastomer shear modulus μ, Pa")
     lm_ratio: float = Field(1e-4, gt=0, le=1e-1,
-                            description="liquid-metal shear modulus as a fraction of μ (soft-solid "
-                                        "model of the hydrostatic fluid; results converge as → 0)")
+                            description="liquid-metal shear modulus as a fraction of μ (soft_solid "
+                                        "model only; results converge as → 0)")
     sigma: float = Field(3.4e6, gt=0, description="liquid-metal conductivity σ, S/m (EGaIn 3.4e6)")
 
 
