@@ -165,6 +165,7 @@ def solve_scene(spec: SceneSpec, scene, comm: MPI.Comm = MPI.COMM_WORLD, progres
                 "max_lm_volume_change": max((s.lm_volume_change for s in steps), default=0.0),
                 "max_lm_pressure_spread": max((max(s.lm_pressure_spread, default=0.0)
                                                for s in steps), default=0.0),
+                "electro_direct_fallbacks": es.fallbacks,
                 "resistance_bound": "Ω_h ≤ Ω (conforming energy: conductance over-estimated)"},
         fields=fields,
     )

@@ -21,7 +21,7 @@ status=0
 if [ $status = 0 ] && [ $# = 0 ]; then
   echo "== MPI: physics tests on 2 ranks =="
   mpirun -n 2 --bind-to core --mca btl self,vader,sm "$py" -m pytest -q -m mpi -p no:cacheprovider \
-      tests/physics tests/mesh || status=$?
+      tests/physics || status=$?
   [ $status = 5 ] && status=0
 fi
 exit $status

@@ -97,7 +97,14 @@ class Electrostatics:
         ksp.getPC().setType("hypre")
         ksp.getPC().setHYPREType("boomeramg")
         ksp.setTolerances(rtol=rtol, atol=1e-50, max_it=2000)
+        # CG needs a symmetric preconditioner: symmetric hybrid Gauss–Seidel smoothing.
+        prefix = f"lmee_es{id(self)}_"
+        ksp.setOptionsPrefix(prefix)
+        opts = PETSc.Options()
+        opts[f"{prefix}pc_hypre_boomeramg_relax_type_all"] = "symmetric-SOR/Jacobi"
+        ksp.setFromOptions()
         self.ksp = ksp
+        self.fallbacks = 0
         self.iterations = 0
 
     @staticmethod
@@ -118,6 +125,18 @@ class Electrostatics:
         dst, src = self._copy_map
         self.u_sub.x.array[dst] = self.mech.w.x.array[src]
         self.u_sub.x.scatter_forward()
+
+    def _direct_solve(self, b, x) -> int:
+        self.fallbacks += 1
+        ksp = PETSc.KSP().create(self.comm)
+        ksp.setOperators(self.A)
+        ksp.setType("preonly")
+        ksp.getPC().setType("lu")
+        ksp.getPC().setFactorSolverType("mumps")
+        ksp.solve(b, x)
+        reason = ksp.getConvergedReason()
+        ksp.destroy()
+        return reason
 
     @property
     def dofs(self) -> int:
@@ -144,8 +163,12 @@ class Electrostatics:
         reason = self.ksp.getConvergedReason()
         self.iterations = self.ksp.getIterationNumber()
         if reason <= 0:
-            raise LinearSolverFailed(f"electrostatic CG + BoomerAMG did not converge "
-                                     f"(PETSc reason {reason}, {self.iterations} iterations)")
+            # Strongly anisotropic pulled-back conductivity (thin, stretched necks) can defeat
+            # AMG; the LM problem is small, so fall back to a direct solve rather than fail.
+            reason = self._direct_solve(b, x)
+            if reason <= 0:
+                raise LinearSolverFailed(f"electrostatic solve failed: CG + BoomerAMG and MUMPS "
+                                         f"(PETSc reason {reason})")
         self.phi.x.scatter_forward()
         power = assemble(self.comm, self.energy)
         self.timings["electrostatics"] = (self.timings.get("electrostatics", 0.0)

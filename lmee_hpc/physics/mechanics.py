@@ -180,6 +180,7 @@ class Mechanics:
         opts[f"{options_prefix}pc_factor_mat_solver_type"] = "mumps"
         opts[f"{options_prefix}mat_mumps_icntl_14"] = 200   # workspace headroom for pivoting
         opts[f"{options_prefix}mat_mumps_icntl_24"] = 1     # detect null pivots instead of dying
+        opts[f"{options_prefix}mat_mumps_icntl_7"] = 5      # METIS ordering (fastest here)
         ksp.setFromOptions()
         self.ksp = ksp
         self.solver_options = {"mechanics": "direct", "ksp_type": "preonly", "pc_type": "lu",

@@ -221,7 +221,8 @@ class SolverOptions(Strict):
     electro_degree: int = Field(2, ge=1, le=3, description="Lagrange degree of the potential")
     quadrature_degree: int = Field(4, ge=1, le=12, description="quadrature degree of the "
                                                                "hyperelastic forms")
-    timeout_s: float | None = Field(None, gt=0, description="wall-time budget of one run, s")
+    timeout_s: float | None = Field(14400.0, gt=0, description="wall-time budget of one run, s "
+                                    "(the run fails TIMEOUT rather than hang; null: no limit)")
 
 
 class Outputs(Strict):

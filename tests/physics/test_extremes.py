@@ -1,0 +1,96 @@
+"""DESIGN.md §5 stiff and extreme cases: each converges with its quality checks passing (named
+in the assertions) or fails with the expected class."""
+
+from __future__ import annotations
+
+import pytest
+from pydantic import ValidationError
+
+from lmee_hpc.errors import LmeeError
+from lmee_hpc.pipeline import run_scene
+
+from .scenes import spec
+
+
+def _quality_ok(r):
+    """The quality checks of a converged run: Newton converged (implied: a step is only
+    recorded when it converged), min det F > 0, LM volume kept, LM pressure uniform, no NaN."""
+    assert r.checks["min_det_f"] > 0.0
+    assert r.checks["max_lm_volume_change"] < 1e-6
+    assert r.checks["max_lm_pressure_spread"] < 1e-3
+    for s in r.steps:
+        assert all(map(lambda v: v == v, (s.omega, s.dR, s.stress)))  # no NaN
+
+
+def test_scaling_leaves_the_dimensionless_answer_unchanged():
+    """R × 1e-6 and μ × 1e4 (and R = 1 m, μ = 1 kPa vs R = 1 µm, μ = 10 MPa): ΔΩ/Ω0 equal to
+    1e-8; Ω0 scales as 1/(σR) and the stress as μ."""
+    geo = {"family": "linear", "n": 1, "k": 1.7}
+    base = run_scene(spec({**geo, "radius": 1.0}, material={"mu": 1e3}))
+    small = run_scene(spec({**geo, "radius": 1e-6}, material={"mu": 1e7}))
+    for a, b in zip(base.steps, small.steps):
+        assert b.dR == pytest.approx(a.dR, rel=1e-8, abs=1e-12)
+        assert b.stress / 1e7 == pytest.approx(a.stress / 1e3, rel=1e-8)
+    assert small.omega0 * 1e-6 == pytest.approx(base.omega0 * 1.0, rel=1e-8)
+    _quality_ok(small)
+
+
+@pytest.mark.parametrize("k", [1.95, 1.99])
+def test_thin_necks_converge(k):
+    r = run_scene(spec({"family": "linear", "n": 1, "k": k}, lambda_max=1.1, steps=2, h=0.4))
+    _quality_ok(r)
+    assert r.neck_radii and min(r.neck_radii) < 0.25
+
+
+def test_heavy_overlap_k_half():
+    r = run_scene(spec({"family": "linear", "n": 2, "k": 0.5}, lambda_max=1.2, steps=2, h=0.5))
+    _quality_ok(r)
+    assert 0.0 < r.dR_at_lambda_max < 1.2 ** 2 - 1 + 0.05
+
+
+def test_steep_sawtooth_theta_85():
+    r = run_scene(spec({"family": "sawtooth", "n": 2, "k": 1.7, "theta": 85.0},
+                       lambda_max=1.1, steps=2, h=0.5))
+    _quality_ok(r)
+
+
+def test_large_stretch_lambda_3_cylinder():
+    r = run_scene(spec({"family": "cylinder", "length": 4.0}, lambda_max=3.0, steps=4, h=0.5))
+    _quality_ok(r)
+    assert r.dR_at_lambda_max == pytest.approx(8.0, rel=1e-4)
+
+
+def test_coarse_mesh_h_equals_R():
+    r = run_scene(spec({"family": "linear", "n": 1, "k": 1.5}, lambda_max=1.2, steps=2, h=1.0,
+                       mesh={"h_far": 2.0}))
+    _quality_ok(r)
+
+
+@pytest.mark.parametrize("ratio", [1e-3, 1e-6])
+def test_soft_solid_stiffness_contrast(ratio):
+    """μ_LM/μ from 1e-3 down to 1e-6 (soft-solid model)."""
+    r = run_scene(spec({"family": "linear", "n": 1, "k": 1.7}, lambda_max=1.2, steps=2, h=0.6,
+                       material={"lm_model": "soft_solid", "lm_ratio": ratio}))
+    assert r.checks["min_det_f"] > 0.0
+    assert r.checks["max_lm_volume_change"] < 1e-6
+
+
+def test_non_touching_droplets_rejected_naming_the_field():
+    with pytest.raises(ValidationError) as err:
+        spec({"family": "linear", "n": 2, "k": 2.0})
+    assert "k" in str(err.value) and "touch" in str(err.value)
+
+
+def test_too_large_stretch_fails_classified_not_nan():
+    """λ = 10 on a thin-neck chain with few cut-backs allowed: it must end in a classified
+    failure (never a NaN stored, never a hang)."""
+    s = spec({"family": "linear", "n": 1, "k": 1.9}, lambda_max=10.0, steps=1, h=0.6,
+             loading={"lambda_max": 10.0, "steps": 1, "max_cutbacks": 3})
+    try:
+        r = run_scene(s)
+    except LmeeError as exc:
+        assert exc.failure_class in {"NEWTON_DIVERGED", "ELEMENT_INVERTED",
+                                     "LINEAR_SOLVER_FAILED", "QUALITY_CHECK_FAILED"}
+        assert "λ" in exc.message
+    else:
+        _quality_ok(r)

@@ -1,0 +1,65 @@
+"""End-to-end small scenes per family with pinned numbers, the k-sweep of linear chains, and
+the half (mirror) model against the full model."""
+
+from __future__ import annotations
+
+import pytest
+
+from lmee_hpc.pipeline import run_scene
+
+from .scenes import spec
+
+#: Pinned on Debian 12 (gmsh 4.8, DOLFINx 0.5.2), h = 0.6 R, λ_max = 1.2 in 2 steps. Tolerance 5 %:
+#: Debian 13's gmsh makes a different mesh of the same CAD, and at h = 0.6 R the discretisation
+#: error of Ω0 is a few per cent (C7); ΔΩ/Ω0 is a ratio and varies less.
+PINNED = {
+    "linear": ({"family": "linear", "n": 2}, 1.924372, [0.20176, 0.42358]),
+    "sawtooth": ({"family": "sawtooth", "n": 2}, 1.690023, [0.160323, 0.311217]),
+    "rectangular": ({"family": "rectangular", "m": 1, "p": 1}, 1.554788, [0.190854, 0.398986]),
+    "diamond": ({"family": "diamond", "n": 1}, 0.881847, [0.176037, 0.35483]),
+    "tetrahedral": ({"family": "tetrahedral", "n": 1}, 0.672171, [0.198728, 0.411432]),
+    "pentahedral": ({"family": "pentahedral", "n": 1}, 0.580529, [0.222597, 0.46893]),
+    "custom": ({"family": "custom", "centres": [[0, 0, 0], [1.6, 0.5, 0], [3.2, 0, 0]]},
+               1.793418, [0.187234, 0.383993]),
+}
+
+
+@pytest.mark.parametrize("name", sorted(PINNED))
+def test_family_end_to_end_pinned(name):
+    geometry, omega0, dR = PINNED[name]
+    r = run_scene(spec(geometry))
+    assert r.omega0_dimless == pytest.approx(omega0, rel=0.05)
+    assert [s.dR for s in r.steps] == pytest.approx(dR, rel=0.05)
+    assert r.family == name and r.gamma_path is not None and r.tortuosity >= 1.0 - 1e-12
+    assert r.checks["min_det_f"] > 0 and r.checks["max_lm_volume_change"] < 1e-6
+
+
+def test_linear_chains_below_pouillet():
+    """ΔΩ/Ω0 of linear chains at λ = 1.3 for k ∈ {1.2, 1.5, 1.7} lies below λ² − 1 = 0.69."""
+    for k in (1.2, 1.5, 1.7):
+        r = run_scene(spec({"family": "linear", "n": 2, "k": k}, lambda_max=1.3, steps=3, h=0.4))
+        assert r.dR_at_lambda_max < 1.3 ** 2 - 1.0, k
+
+
+@pytest.mark.xfail(strict=True, reason="measured: k = 1.9 gives ΔΩ/Ω0 = 0.793 > λ² − 1 at "
+                   "λ = 1.3 (h = 0.4 R) and the sequence is not monotone in k (0.674, 0.663, "
+                   "0.663, 0.793); open question on the solver issue")
+def test_linear_chains_decrease_with_k():
+    values = []
+    for k in (1.2, 1.5, 1.7, 1.9):
+        r = run_scene(spec({"family": "linear", "n": 2, "k": k}, lambda_max=1.3, steps=3, h=0.4))
+        values.append(r.dR_at_lambda_max)
+    assert all(v < 1.3 ** 2 - 1.0 for v in values)
+    assert all(a > b for a, b in zip(values, values[1:]))
+
+
+def test_half_and_full_models_agree():
+    """A planar scene (sawtooth: mirror plane z = 0) solved on the half model and on the full
+    model: same Ω0 and ΔΩ/Ω0 within the discretisation error (2 %: the two meshes differ)."""
+    geo = {"family": "sawtooth", "n": 2}
+    half = run_scene(spec(geo, h=0.6))
+    full = run_scene(spec(geo, h=0.6, mesh={"symmetry": "none"}))
+    assert half.symmetry == ["z"] and full.symmetry == []
+    assert half.dofs["mechanics"] < 0.6 * full.dofs["mechanics"]
+    assert half.omega0_dimless == pytest.approx(full.omega0_dimless, rel=0.02)
+    assert [s.dR for s in half.steps] == pytest.approx([s.dR for s in full.steps], rel=0.02)
