@@ -15,8 +15,10 @@ P_c, one unknown per cluster, that keeps the cluster's volume:
 
 V_c depends only on the cluster's boundary motion (det ∇φ is a null Lagrangian, and the cubic
 J is integrated exactly), so the displacement dofs inside the liquid metal carry no mechanics:
-their rows are replaced by a harmonic extension ∫_LM ∇u:∇v = 0 that moves the LM mesh with
-its boundary, used only to pull electrostatics back to the reference mesh. Each Newton step
+their rows are replaced by a mesh-motion extension (the stationarity of a compressible
+neo-Hookean energy ½(tr C − 3) − ln J + ½ ln²J over the LM, whose −ln J barrier keeps the
+extension invertible) that moves the LM mesh with its boundary; it carries no mechanics and is
+used only to pull electrostatics back to the reference mesh. Each Newton step
 factorises the sparse Jacobian A once (MUMPS) and eliminates the m cluster pressures through
 the m×m Schur complement S = Bᵀ A⁻¹ B, B_c = ∂V_c/∂u (m + 1 cheap re-solves).
 
