@@ -20,7 +20,7 @@ status=0
 [ $status = 5 ] && status=0   # "no tests ran" (a filtered call) is not a failure
 if [ $status = 0 ] && [ $# = 0 ]; then
   echo "== MPI: physics tests on 2 ranks =="
-  mpirun -n 2 --bind-to core --mca btl self,vader,sm "$py" -m pytest -q -m mpi -p no:cacheprovider \
+  mpirun -n 2 --bind-to core "$py" -m pytest -q -m mpi -p no:cacheprovider \
       tests/physics || status=$?
   [ $status = 5 ] && status=0
 fi
