@@ -77,6 +77,9 @@ class Mechanics:
         timings: dict to which stage times are added.
     """
 
+    #: keep the factorisation while each iteration cuts the residual at least this much
+    REUSE_RATE = 0.05
+
     def __init__(self, ms, lm_model: str = "fluid_cavity", lm_ratio: float = 1e-4,
                  quadrature_degree: int = 4, rtol: float = 1e-9, atol: float = 1e-11,
                  max_it: int = 25, timings: dict | None = None,
@@ -407,7 +410,13 @@ class Mechanics:
         return True
 
     def newton(self) -> NewtonOutcome:
-        """Solve the current load level from the current state ``w`` (collective)."""
+        """Solve the current load level from the current state ``w`` (collective).
+
+        The Jacobian is assembled and factorised on the first iteration; later iterations reuse
+        the factorisation while the residual keeps falling by at least ``REUSE_RATE`` per
+        iteration (a re-solve costs ~1/50 of a factorisation), and refactorise otherwise. Only
+        the residual decides convergence, so reuse never changes what is accepted.
+        """
         tm = self.timings
         t0 = time.perf_counter()
         r0 = self._assemble_residual()
@@ -415,21 +424,25 @@ class Mechanics:
         r = r0
         if not np.isfinite(r0):
             return NewtonOutcome(False, 0, r0, "nan")
+        refactor = True
+        self.factorisations = 0
         for it in range(1, self.max_it + 1):
-            t0 = time.perf_counter()
-            self._assemble_jacobian()
-            t1 = time.perf_counter()
-            tm["assembly"] = tm.get("assembly", 0.0) + t1 - t0
-            self.ksp.setOperators(self.A)
-            try:
-                self.ksp.setUp()
-            except PETSc.Error:
-                return NewtonOutcome(False, it, r, "linear_solver")
-            tm["factorisation"] = tm.get("factorisation", 0.0) + time.perf_counter() - t1
+            if refactor:
+                t0 = time.perf_counter()
+                self._assemble_jacobian()
+                t1 = time.perf_counter()
+                tm["assembly"] = tm.get("assembly", 0.0) + t1 - t0
+                self.ksp.setOperators(self.A)
+                try:
+                    self.ksp.setUp()
+                except PETSc.Error:
+                    return NewtonOutcome(False, it, r, "linear_solver")
+                tm["factorisation"] = tm.get("factorisation", 0.0) + time.perf_counter() - t1
+                self.factorisations += 1
             if not self._solve_update():
                 return NewtonOutcome(False, it, r, "linear_solver")
             t0 = time.perf_counter()
-            r = self._assemble_residual()
+            r_old, r = r, self._assemble_residual()
             tm["assembly"] = tm.get("assembly", 0.0) + time.perf_counter() - t0
             if not np.isfinite(r):
                 return NewtonOutcome(False, it, r, "nan")
@@ -437,6 +450,7 @@ class Mechanics:
                 return NewtonOutcome(True, it, r, "converged")
             if r > 1e6 * max(r0, self.atol):
                 return NewtonOutcome(False, it, r, "diverged")
+            refactor = r > self.REUSE_RATE * r_old
         return NewtonOutcome(False, self.max_it, r, "max_it")
 
     # ------------------------------------------------------------------------------ diagnostics
