@@ -1,4 +1,4 @@
-"""``lmee report curves|gamma``: PNG plots and CSV tables from the store."""
+"""``lmee report curves|gamma|accuracy``: PNG plots and CSV tables from the store."""
 
 from __future__ import annotations
 
@@ -53,3 +53,26 @@ def gamma(job: JobOpt = None, out: OutOpt = Path("report"), family: FamilyOpt = 
         typer.echo(f"wrote {f}")
     if not files:
         typer.echo("no finished runs to plot", err=True)
+
+
+@report_app.command("accuracy")
+@handle_errors
+def accuracy(job: JobOpt = None, out: OutOpt = Path("report"), family: FamilyOpt = None,
+             formal_order: Annotated[float, typer.Option(
+                 "--formal-order", help="order assumed for a two-level study")] = 2.0,
+             db: DbOpt = None) -> None:
+    """Convergence studies: observed order, Richardson value and estimated error per level."""
+    from ..report.accuracy import accuracy_report
+    from ..store import open_store
+
+    store = open_store(db, create=False)
+    try:
+        files, text = accuracy_report(store, job or [], out, family or [], formal_order)
+    finally:
+        store.dispose()
+    if text:
+        typer.echo(text, nl=False)
+    for f in files:
+        typer.echo(f"wrote {f}")
+    if not files:
+        typer.echo("no finished convergence study (a job with 'convergence' levels)", err=True)
