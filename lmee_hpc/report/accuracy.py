@@ -213,6 +213,21 @@ def study_points(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
     return list(groups.values())
 
 
+def _planned_levels(store, job_ids: set[str]) -> dict[str, int]:
+    """``convergence.levels`` of each job's spec (the study's planned size)."""
+    from sqlalchemy import select
+
+    from ..store.models import Job
+
+    out = {}
+    with store.read() as s:
+        for jid, spec in s.execute(select(Job.job_id, Job.spec).where(Job.job_id.in_(job_ids))):
+            conv = (spec or {}).get("convergence") if isinstance(spec, dict) else None
+            if isinstance(conv, dict) and isinstance(conv.get("levels"), int):
+                out[jid] = conv["levels"]
+    return out
+
+
 def _num(v: Any) -> float | None:
     if isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v):
         return float(v)
@@ -227,7 +242,8 @@ def accuracy_report(store, jobs: Iterable[str], out_dir: str | Path,
     One study per job, family and parameter point (runs carrying a ``level`` parameter, i.e.
     jobs with ``convergence``). Ω0, ΔΩ/Ω0 at λ_max and G are each extrapolated by
     :func:`richardson` over the mesh h of the runs (``mesh.h``, in R); the estimator's reason is
-    written instead of numbers when it refuses. The plot shows the estimated error of Ω0
+    written instead of numbers when it refuses. A two-level estimate (assumed ``formal_order``)
+    is made only for a study planned with two levels, never for an unfinished one. The plot shows the estimated error of Ω0
     (relative, |Ω0,i − Ω0,∞|/|Ω0,∞|) against wall time, log–log, one line per family.
 
     Returns:
@@ -241,6 +257,7 @@ def accuracy_report(store, jobs: Iterable[str], out_dir: str | Path,
     studies = study_points(rows)
     if not studies:
         return [], ""
+    planned = _planned_levels(store, {st["job_id"] for st in studies})
     out.mkdir(parents=True, exist_ok=True)
     header = ["job", "family", "params", "level", "h", "dofs", "wall_time_s"]
     for _, lab in QUANTITIES:
@@ -249,14 +266,22 @@ def accuracy_report(store, jobs: Iterable[str], out_dir: str | Path,
     for st in studies:
         lv = st["levels"]
         hs = [float(r["params"].get("mesh.h", r.get("h") or math.nan)) for r in lv]
+        n_planned = planned.get(st["job_id"])
+        missing = n_planned is not None and len(lv) < n_planned
         est = {}
         for key, _ in QUANTITIES:
             vals = [_num(r.get(key)) for r in lv]
             if any(v is None for v in vals):
                 est[key] = _refuse(f"{key} missing on some level", hs,
                                    [math.nan if v is None else v for v in vals])
-            else:
-                est[key] = richardson(hs, vals, formal_order=formal_order)
+            elif missing and len(lv) < 3:
+                est[key] = _refuse(f"incomplete study: {len(lv)} of {n_planned} levels DONE",
+                                   hs, vals)
+            else:  # the two-level estimate only for a study planned with two levels
+                est[key] = richardson(hs, vals,
+                                      formal_order=formal_order if n_planned == 2 else None)
+                if missing and est[key].ok:
+                    est[key].method += f" ({len(lv)} of {n_planned} levels DONE)"
         params = " ".join(f"{k}={v}" for k, v in st["params"].items())
         trows = []
         for i, r in enumerate(lv):
@@ -285,8 +310,8 @@ def accuracy_report(store, jobs: Iterable[str], out_dir: str | Path,
         text_blocks.append("\n".join(block))
         e0 = est["omega0"]
         if e0.ok and e0.limit:
-            pts = [(w, err / abs(e0.limit)) for w, err in
-                   zip((_num(r.get("wall_time_s")) for r in lv), e0.errors)
+            pts = [(w, err / abs(e0.limit), r["params"]["level"]) for r, w, err in
+                   zip(lv, (_num(r.get("wall_time_s")) for r in lv), e0.errors)
                    if w is not None and w > 0 and err and err > 0]
             if pts:
                 curves.append((st["family"] + (f" ({params})" if params else ""), pts))
@@ -296,9 +321,11 @@ def accuracy_report(store, jobs: Iterable[str], out_dir: str | Path,
     files.append(out / "accuracy.txt")
     plt = pyplot()
     fig, ax = plt.subplots(figsize=(6.4, 4.4), dpi=120)
-    for lab, pts in curves:
-        pts.sort()
-        ax.loglog([p[0] for p in pts], [p[1] for p in pts], "o-", label=lab)
+    for lab, pts in curves:  # in level order (wall time need not grow: start-up cost)
+        (line,) = ax.loglog([p[0] for p in pts], [p[1] for p in pts], "o-", label=lab)
+        for x, y, level in pts:
+            ax.annotate(f"L{level}", (x, y), textcoords="offset points", xytext=(4, 4),
+                        fontsize=6, color=line.get_color())
     if not curves:
         ax.text(0.5, 0.5, "no Richardson estimate of Ω0\n(see accuracy.txt)",
                 ha="center", va="center", transform=ax.transAxes)
