@@ -3,8 +3,13 @@
 from __future__ import annotations
 
 import os
+import sys
+from pathlib import Path
 
 import pytest
+
+# Service-test helpers (stand-in pipeline, backends, CLI runner) live in tests/store/svc.py.
+sys.path.insert(0, str(Path(__file__).resolve().parent / "store"))
 
 
 def _world_size() -> int:
@@ -32,3 +37,20 @@ def pytest_collection_modifyitems(config, items):
 def pytest_configure(config):
     config.addinivalue_line("markers", "mpi: physics test that must also pass on 2 MPI ranks")
     os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
+
+@pytest.fixture(params=["sqlite", pytest.param("postgresql", marks=pytest.mark.postgres)])
+def db_url(request, tmp_path):
+    """The same test on an SQLite file and on PostgreSQL (skipped without LMEE_TEST_PG_URL)."""
+    from svc import backend_url
+
+    return backend_url(request.param, tmp_path)
+
+
+@pytest.fixture
+def store(db_url, tmp_path):
+    from lmee_hpc.store import open_store
+
+    st = open_store(db_url, tmp_path / "results")
+    yield st
+    st.dispose()
