@@ -17,23 +17,29 @@ OutOpt = Annotated[Path, typer.Option("--out", "-o", help="output folder")]
 FamilyOpt = Annotated[list[str] | None, typer.Option("--family", help="repeatable")]
 
 
-@report_app.command("curves")
-@handle_errors
-def curves(job: JobOpt = None, out: OutOpt = Path("report"), family: FamilyOpt = None,
-           db: DbOpt = None) -> None:
-    """ΔΩ/Ω0 against λ per job, one curve per run, with the Pouillet line λ² − 1."""
-    from ..report import curves_report
+def _plot(report_fn, job, out, family, db) -> None:
+    """Run one store → PNG/CSV report and list the files it wrote."""
     from ..store import open_store
 
     store = open_store(db, create=False)
     try:
-        files = curves_report(store, job or [], out, family or [])
+        files = report_fn(store, job or [], out, family or [])
     finally:
         store.dispose()
     for f in files:
         typer.echo(f"wrote {f}")
     if not files:
         typer.echo("no finished runs to plot", err=True)
+
+
+@report_app.command("curves")
+@handle_errors
+def curves(job: JobOpt = None, out: OutOpt = Path("report"), family: FamilyOpt = None,
+           db: DbOpt = None) -> None:
+    """ΔΩ/Ω0 against λ per job, one curve per run, with the Pouillet line λ² − 1."""
+    from ..report import curves_report
+
+    _plot(curves_report, job, out, family, db)
 
 
 @report_app.command("gamma")
@@ -42,17 +48,8 @@ def gamma(job: JobOpt = None, out: OutOpt = Path("report"), family: FamilyOpt = 
           db: DbOpt = None) -> None:
     """Gauge factor G against γ (mean ± std over seeds where there are seeds)."""
     from ..report import gamma_report
-    from ..store import open_store
 
-    store = open_store(db, create=False)
-    try:
-        files = gamma_report(store, job or [], out, family or [])
-    finally:
-        store.dispose()
-    for f in files:
-        typer.echo(f"wrote {f}")
-    if not files:
-        typer.echo("no finished runs to plot", err=True)
+    _plot(gamma_report, job, out, family, db)
 
 
 @report_app.command("accuracy")

@@ -260,6 +260,7 @@ class Mechanics:
         W = self.W
         owned = W.dofmap.index_map.size_local * W.dofmap.index_map_bs
         bc_dofs = np.unique(np.concatenate([bc.dof_indices()[0] for bc in self.bcs]))
+        self._bc_owned = bc_dofs[bc_dofs < owned]
         rows = []
         for i in range(3):
             Qi, to_W = W.sub(0).sub(i).collapse()
@@ -366,21 +367,13 @@ class Mechanics:
             K.zeroRowsLocal(self._not_ext, diag=0.0)
             A.zeroRowsLocal(self.ext_rows, diag=0.0)
             A.axpy(1.0, K, structure=PETSc.Mat.Structure.SUBSET_NONZERO_PATTERN)
-            bc_dofs = self._bc_dofs()
             for Bc, form in zip(self._B, self._dV_forms):
                 with Bc.localForm() as loc:
                     loc.set(0.0)
                 fem.petsc.assemble_vector(Bc, form)
                 Bc.ghostUpdate(addv=PETSc.InsertMode.ADD, mode=PETSc.ScatterMode.REVERSE)
-                Bc.array[bc_dofs] = 0.0
+                Bc.array[self._bc_owned] = 0.0
                 Bc.array[self.ext_rows] = 0.0
-
-    def _bc_dofs(self):
-        if not hasattr(self, "_bc_owned"):
-            owned = self.W.dofmap.index_map.size_local * self.W.dofmap.index_map_bs
-            d = np.unique(np.concatenate([bc.dof_indices()[0] for bc in self.bcs]))
-            self._bc_owned = d[d < owned]
-        return self._bc_owned
 
     def _solve_update(self) -> bool:
         """One Newton correction; False if the linear solver failed."""
