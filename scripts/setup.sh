@@ -3,6 +3,7 @@
 #
 #   sudo scripts/setup.sh            # runtime only
 #   sudo scripts/setup.sh --test     # also the test tools (pytest, PostgreSQL driver)
+#   sudo scripts/setup.sh --bench    # also the peer code of the benchmarks (FElupe; bench/)
 #
 # 1. Installs Debian's FEniCSx stack (DOLFINx, PETSc with MUMPS and hypre, petsc4py, mpi4py, h5py,
 #    gmsh) and an optimised BLAS when /usr/bin/python3 cannot import dolfinx or OpenBLAS is missing.
@@ -13,7 +14,8 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 want_test=0
-for a in "$@"; do case $a in --test) want_test=1;; *) echo "setup.sh: unknown option $a" >&2; exit 2;; esac; done
+want_bench=0
+for a in "$@"; do case $a in --test) want_test=1;; --bench) want_bench=1;; *) echo "setup.sh: unknown option $a" >&2; exit 2;; esac; done
 
 apt_pkgs=(python3-dolfinx-real python3-petsc4py-real python3-mpi4py python3-h5py python3-gmsh
           python3-venv python3-pip python3-scipy python3-matplotlib python3-networkx python3-yaml
@@ -39,7 +41,9 @@ for m in (numpy, scipy, h5py, mpi4py, matplotlib):
     print(f"{m.__name__}=={m.__version__}")
 PY
 extras=""
-[ $want_test = 1 ] && extras="[test]"
+[ $want_test = 1 ] && extras="test"
+[ $want_bench = 1 ] && extras="${extras:+$extras,}bench"
+[ -n "$extras" ] && extras="[$extras]"
 stamp=.venv/.lmee-installed$extras
 if [ ! -e "$stamp" ] || [ pyproject.toml -nt "$stamp" ]; then
   .venv/bin/python -m pip install -q --disable-pip-version-check -c "$constraints" -e ".$extras"
