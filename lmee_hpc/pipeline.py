@@ -52,7 +52,12 @@ def gauge_factor(lams, dRs) -> tuple[float | None, str]:
 
 
 def run_scene(spec: SceneSpec, comm: MPI.Comm = MPI.COMM_WORLD, progress=None) -> RunResult:
-    """Run one scene (collective). Raises an :class:`~lmee_hpc.errors.LmeeError` subclass."""
+    """Run one scene (collective). Raises an :class:`~lmee_hpc.errors.LmeeError` subclass.
+
+    With ``outputs.error_estimate = "two_level"`` the scene is solved a second time on a coarser
+    mesh for its error estimate (:func:`lmee_hpc.errorest.two_level`).
+    """
+    from .errorest import two_level
     from .geometry import build_scene
 
     t_start = time.perf_counter()
@@ -61,7 +66,8 @@ def run_scene(spec: SceneSpec, comm: MPI.Comm = MPI.COMM_WORLD, progress=None) -
     timings = {"geometry": time.perf_counter() - t0}
     if not getattr(scene, "percolates", True):
         return _not_percolating(spec, scene, comm, timings, t_start)
-    return solve_scene(spec, scene, comm, progress=progress, timings=timings, t_start=t_start)
+    result = solve_scene(spec, scene, comm, progress=progress, timings=timings, t_start=t_start)
+    return two_level(spec, scene, comm, result, solve_scene)
 
 
 def solve_scene(spec: SceneSpec, scene, comm: MPI.Comm = MPI.COMM_WORLD, progress=None,
@@ -90,7 +96,7 @@ def solve_scene(spec: SceneSpec, scene, comm: MPI.Comm = MPI.COMM_WORLD, progres
     if need_mechanics:
         mech = Mechanics(ms, lm_model=mat.lm_model, lm_ratio=mat.lm_ratio, quadrature_degree=sol.quadrature_degree,
                          rtol=sol.newton_rtol, atol=sol.newton_atol, max_it=sol.newton_max_it,
-                         timings=timings)
+                         linear_solver=sol.mechanics, timings=timings)
     es = Electrostatics(ms, mech, degree=sol.electro_degree,
                         rtol=sol.electro_rtol, timings=timings)
     omega0_hat = es.resistance() / factor
@@ -100,6 +106,7 @@ def solve_scene(spec: SceneSpec, scene, comm: MPI.Comm = MPI.COMM_WORLD, progres
     pressure_ok = True
     try:
         for i, lam in enumerate(lams if need_mechanics else []):
+            krylov_before = mech.krylov_iterations
             st = advance(mech, history[-1], lam, history, min_increment=ld.min_increment,
                          max_cutbacks=ld.max_cutbacks, deadline=deadline)
             omega_hat = es.resistance() / factor
@@ -113,7 +120,8 @@ def solve_scene(spec: SceneSpec, scene, comm: MPI.Comm = MPI.COMM_WORLD, progres
                 min_det_f=mech.min_det_f(),
                 lm_volume_change=max((abs(c["volume_change"]) for c in lm), default=0.0),
                 newton_iterations=st.newton_iterations, cutbacks=st.cutbacks,
-                electro_iterations=es.iterations)
+                electro_iterations=es.iterations,
+                krylov_iterations=mech.krylov_iterations - krylov_before)
             _check_step(rec)
             steps.append(rec)
             if progress is not None and comm.rank == 0:

@@ -31,6 +31,8 @@ class StepRecord:
         newton_iterations: Newton iterations of this step (summed over cut-back attempts).
         cutbacks: Δλ halvings needed for this step.
         electro_iterations: CG iterations of the electrostatic solve.
+        krylov_iterations: FGMRES iterations of the mechanics linear solves of this step
+            (0 with the direct solver).
     """
 
     lam: float
@@ -45,6 +47,7 @@ class StepRecord:
     newton_iterations: int = 0
     cutbacks: int = 0
     electro_iterations: int = 0
+    krylov_iterations: int = 0
 
 
 @dataclass
@@ -83,8 +86,9 @@ class RunResult:
     ranks: int
     memory_peak_mb: float              # max over ranks of the peak resident set size
     checks: dict[str, Any]             # quality checks and their outcome
-    error_estimate: float | None = None
-    error_method: str | None = None    # "richardson", "two_level", or None
+    error_estimate: float | None = None  # |f_h − f∞| of the quantity in error_detail
+    error_method: str | None = None    # how: see lmee_hpc.errorest ("richardson", …); None: none
+    error_detail: dict[str, Any] = field(default_factory=dict)  # quantity, levels, order, reason
     percolates: bool = True
     warnings: list[str] = field(default_factory=list)
     fields: dict[str, Any] = field(default_factory=dict, repr=False)  # arrays for HDF5, if asked

@@ -50,6 +50,7 @@ from petsc4py import PETSc
 
 from .. import compat
 from ..mesh import tags as T
+from . import linear
 from .dofs import assemble, facets, global_max, global_min, touched_dofs
 from .kinematics import deformation_gradient, isochoric_neo_hookean
 
@@ -74,15 +75,21 @@ class Mechanics:
         quadrature_degree: quadrature degree of the hyperelastic forms (set deliberately: the
             estimated degree of these forms is far too high).
         rtol, atol, max_it: Newton controls (atol on the dimensionless residual norm).
+        linear_solver: "direct" (MUMPS), "iterative" (FGMRES + Schur field split with GAMG) or
+            "auto" (iterative above :data:`.linear.AUTO_ITERATIVE_DOFS`); see :mod:`.linear`.
+        krylov_rtol: relative tolerance of the iterative linear solves.
         timings: dict to which stage times are added.
     """
 
     #: keep the factorisation while each iteration cuts the residual at least this much
     REUSE_RATE = 0.05
+    EXT_BULK = 1.0
+    EXT_STIFFEN = 0.0
 
     def __init__(self, ms, lm_model: str = "fluid_cavity", lm_ratio: float = 1e-4,
                  quadrature_degree: int = 4, rtol: float = 1e-9, atol: float = 1e-11,
                  max_it: int = 25, timings: dict | None = None,
+                 linear_solver: str = "direct", krylov_rtol: float = 1e-8,
                  options_prefix: str = "lmee_mech_"):
         if lm_model not in LM_MODELS:
             raise ValueError(f"lm_model must be one of {LM_MODELS}")
@@ -146,7 +153,10 @@ class Mechanics:
             # re-entrant neck creases under large stretch).
             Fe = deformation_gradient(u)
             Je = ufl.det(Fe)
-            psi = 0.5 * (ufl.tr(Fe.T * Fe) - 3.0) - ufl.ln(Je) + 0.5 * ufl.ln(Je) ** 2
+            kappa = self.EXT_BULK
+            psi = 0.5 * (ufl.tr(Fe.T * Fe) - 3.0) - ufl.ln(Je) + 0.5 * kappa * ufl.ln(Je) ** 2
+            if self.EXT_STIFFEN:
+                psi = self._cell_stiffening(dx_lm) * psi
             r_ext = ufl.derivative(psi * dx_lm, self.w, test)
             self._ext_res = fem.form(r_ext)
             self._ext_jac = fem.form(ufl.derivative(r_ext, self.w, ufl.TrialFunction(self.W)))
@@ -176,26 +186,37 @@ class Mechanics:
         self.dw = self.A.createVecRight()
         if self.cavity:
             self._setup_cavity(plain)
-        ksp = PETSc.KSP().create(self.comm)
-        ksp.setOperators(self.A)
-        ksp.setOptionsPrefix(options_prefix)
-        opts = PETSc.Options()
-        opts[f"{options_prefix}ksp_type"] = "preonly"
-        opts[f"{options_prefix}pc_type"] = "lu"
-        opts[f"{options_prefix}pc_factor_mat_solver_type"] = "mumps"
-        opts[f"{options_prefix}mat_mumps_icntl_14"] = 200   # workspace headroom for pivoting
-        opts[f"{options_prefix}mat_mumps_icntl_24"] = 1     # detect null pivots instead of dying
-        opts[f"{options_prefix}mat_mumps_icntl_7"] = 5      # METIS ordering (fastest here)
-        ksp.setFromOptions()
-        self.ksp = ksp
-        self.solver_options = {"mechanics": "direct", "ksp_type": "preonly", "pc_type": "lu",
-                               "factor": "mumps", "quadrature_degree": quadrature_degree,
+        kind = linear.choose(linear_solver, self.dofs)
+        if kind == "direct":
+            self.linear = linear.DirectSolver(self.comm, options_prefix)
+        else:
+            pressures = [(1, dx_el, 1.0)]
+            if self.model == "soft_solid":
+                pressures.append((2, dx_lm, 1.0 / lm_ratio))
+            self.linear = linear.BlockKrylov(self.W, self.bcs, pressures, self.comm,
+                                             options_prefix, rtol=krylov_rtol)
+        self.ksp = self.linear.ksp
+        self.krylov_iterations = 0  # linear iterations of the iterative solver, cumulative
+        self.solver_options = {**self.linear.options, "quadrature_degree": quadrature_degree,
                                "newton_rtol": rtol, "newton_atol": atol, "newton_max_it": max_it,
                                "lm_model": self.model}
         if self.model == "soft_solid":
             self.solver_options["lm_ratio"] = lm_ratio
 
     # ----------------------------------------------------------------------------------- set-up
+    def _cell_stiffening(self, dx_lm):
+        """DG0 factor (V_med / V_cell)^χ: small cells (necks) are stiffer in the extension."""
+        mesh = self.ms.mesh
+        D0 = compat.function_space(mesh, compat.element(mesh, "DG", 0))
+        vol = fem.Function(D0)
+        b = fem.petsc.assemble_vector(fem.form(ufl.TestFunction(D0) * ufl.dx(domain=mesh)))
+        b.ghostUpdate(addv=PETSc.InsertMode.ADD, mode=PETSc.ScatterMode.REVERSE)
+        v = b.array.copy()
+        ref = float(np.median(v))
+        vol.x.array[:len(v)] = (ref / v) ** self.EXT_STIFFEN
+        vol.x.scatter_forward()
+        return vol
+
     def _setup_bcs(self):
         ms, W = self.ms, self.W
         mesh = ms.mesh
@@ -380,12 +401,14 @@ class Mechanics:
         ksp, x = self.ksp, compat.petsc_vec(self.w)
         t2 = time.perf_counter()
         ksp.solve(self.b, self.dw)
+        self.krylov_iterations += ksp.getIterationNumber()
         if ksp.getConvergedReason() <= 0:
             return False
         if self.cavity:
             m = len(self._B)
             for Bc, Xc in zip(self._B, self._X):
                 ksp.solve(Bc, Xc)
+                self.krylov_iterations += ksp.getIterationNumber()
                 if ksp.getConvergedReason() <= 0:
                     return False
             S = np.array([[self._B[i].dot(self._X[j]) for j in range(m)] for i in range(m)])
@@ -425,7 +448,7 @@ class Mechanics:
                 self._assemble_jacobian()
                 t1 = time.perf_counter()
                 tm["assembly"] = tm.get("assembly", 0.0) + t1 - t0
-                self.ksp.setOperators(self.A)
+                self.linear.set_operator(self.A)
                 try:
                     self.ksp.setUp()
                 except PETSc.Error:
@@ -484,7 +507,8 @@ class Mechanics:
         return im.size_global * self.W.dofmap.index_map_bs + len(self.P) * self.cavity
 
     def destroy(self):
-        for obj in (self.ksp, self.A, self.b, self.dw):
+        self.linear.destroy()
+        for obj in (self.A, self.b, self.dw):
             obj.destroy()
         if self.cavity:
             self.K_ext.destroy()

@@ -71,7 +71,12 @@ def advance(mech, lam_from: float, lam_to: float, history: list[float], *, min_i
                                       "fold; refine the mesh at necks (mesh.neck_refinement) "
                                       "or lower lambda_max", lam=lam)
             if last_reason == "linear_solver":
-                raise LinearSolverFailed(f"MUMPS factorisation/solve failed at {where}", lam=lam)
+                if getattr(mech, "solver_options", {}).get("mechanics") == "iterative":
+                    what, hint = ("FGMRES + field-split AMG did not converge",
+                                  "; try solver.mechanics = direct (MUMPS) or more load steps")
+                else:
+                    what, hint = "MUMPS factorisation/solve failed", ""
+                raise LinearSolverFailed(f"{what} at {where}{hint}", lam=lam)
             raise NewtonDiverged(f"Newton did not converge at {where} after {cut} cut-backs "
                                  f"(last: {last_reason}, residual {out.residual:.3g}); try more "
                                  "load steps, a finer mesh or a larger lm_ratio", lam=lam,

@@ -15,7 +15,8 @@ if TYPE_CHECKING:  # pragma: no cover
     from ..result import RunResult
 
 _STEP_FIELDS = ("lam", "omega", "dR", "stress", "stress_dimless", "min_det_f",
-                "lm_volume_change", "newton_iterations", "cutbacks", "electro_iterations")
+                "lm_volume_change", "newton_iterations", "cutbacks", "electro_iterations",
+                "krylov_iterations")
 
 
 def arrays_path(root: Path, run_id: str) -> Path:

@@ -1,0 +1,190 @@
+"""Linear solvers of the mechanics Newton step: MUMPS LU, or Krylov with a block preconditioner.
+
+The Newton system of the Taylor–Hood problem is the saddle point
+
+    [ K   Bᵀ ] [du]   [r_u]
+    [ B   C  ] [dp] = [r_p],     C = 0 in the incompressible elastomer,
+
+with K the displacement stiffness (in the fluid-cavity model its rows of liquid-metal-only dofs
+are the mesh-extension rows; the cluster pressures are eliminated outside, see
+:mod:`.mechanics`).
+
+``direct``: MUMPS LU of the whole matrix (METIS ordering, null-pivot detection). Robust on every
+scene; memory and time grow like n^{4/3}–n² in 3D, so it is the choice up to a few 10⁵ dofs.
+
+``iterative``: FGMRES on the monolithic matrix, right-preconditioned by PETSc's Schur-complement
+field split (upper factorisation)
+
+    P⁻¹ = [ K̂⁻¹  0 ] [ I  −Bᵀ ] [ I   0  ]
+          [ 0    I ] [ 0   I  ] [ 0  Ŝ⁻¹ ],
+
+where K̂⁻¹ is one smoothed-aggregation AMG cycle (PETSc GAMG) on K with the six rigid-body modes as
+its near-nullspace, and Ŝ = −(1/μ_phase) M_p, the pressure mass matrix scaled by the phase's
+shear modulus (μ = 1 in the elastomer, ε in a soft-solid liquid metal), is the classical
+spectrally equivalent approximation of the Schur complement −B K⁻¹ Bᵀ of incompressible
+elasticity. Only the diagonal of M_p is inverted (Jacobi), which is spectrally equivalent for
+P1 on shape-regular meshes. The Krylov tolerance ``rtol`` is relative to ‖r‖; the outer
+Newton iteration decides convergence on the nonlinear residual alone, so the two solvers give
+the same accepted states to the Newton tolerance.
+
+A failed Krylov solve (stagnation, breakdown) is reported as a failed linear solve; the load
+stepper then cuts the step back like any other failed attempt.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import ufl
+from dolfinx import fem
+from petsc4py import PETSc
+
+from .. import compat
+
+#: "auto" switches to the iterative solver above this many mechanics dofs (MUMPS needs ~2–4 GB
+#: and minutes per factorisation beyond it on one node).
+AUTO_ITERATIVE_DOFS = 300_000
+
+
+def choose(kind: str, n_dofs: int) -> str:
+    """Resolve ``solver.mechanics`` ("auto" | "direct" | "iterative") for a problem size."""
+    if kind == "auto":
+        return "iterative" if n_dofs > AUTO_ITERATIVE_DOFS else "direct"
+    if kind not in ("direct", "iterative"):
+        raise ValueError(f"solver.mechanics must be auto, direct or iterative, got {kind!r}")
+    return kind
+
+
+class DirectSolver:
+    """MUMPS LU of the assembled Jacobian (``preonly`` + ``lu``)."""
+
+    kind = "direct"
+
+    def __init__(self, comm, prefix: str):
+        ksp = PETSc.KSP().create(comm)
+        ksp.setOptionsPrefix(prefix)
+        opts = PETSc.Options()
+        opts[f"{prefix}ksp_type"] = "preonly"
+        opts[f"{prefix}pc_type"] = "lu"
+        opts[f"{prefix}pc_factor_mat_solver_type"] = "mumps"
+        opts[f"{prefix}mat_mumps_icntl_14"] = 200   # workspace headroom for pivoting
+        opts[f"{prefix}mat_mumps_icntl_24"] = 1     # detect null pivots instead of dying
+        opts[f"{prefix}mat_mumps_icntl_7"] = 5      # METIS ordering (fastest here)
+        ksp.setFromOptions()
+        self.ksp = ksp
+        self.options = {"mechanics": "direct", "ksp_type": "preonly", "pc_type": "lu",
+                        "factor": "mumps"}
+        self.iterations = 0
+
+    def set_operator(self, A) -> None:
+        self.ksp.setOperators(A)
+
+    def destroy(self) -> None:
+        self.ksp.destroy()
+
+
+class BlockKrylov:
+    """FGMRES + Schur field split (GAMG on displacements, scaled pressure mass on pressures).
+
+    Args:
+        W: the mixed space (displacement = sub 0, pressures = subs 1…).
+        pressure_forms: list of (sub index, measure, 1/μ_phase) — one per pressure field.
+        rtol: Krylov relative tolerance.
+    """
+
+    kind = "iterative"
+
+    def __init__(self, W, bcs, pressure_forms, comm, prefix: str, rtol: float = 1e-8,
+                 max_it: int = 400):
+        self.comm = comm
+        im = W.dofmap.index_map
+        bs = W.dofmap.index_map_bs
+        owned = im.size_local * bs
+        offset = im.local_range[0] * bs
+        V, to_W = W.sub(0).collapse()
+        to_W = np.asarray(to_W, dtype=np.int64)
+        sel = np.flatnonzero(to_W < owned)
+        sel = sel[np.argsort(to_W[sel])]
+        u_rows = to_W[sel]
+        p_rows = []
+        for i, _, _ in pressure_forms:
+            _, to_Q = W.sub(i).collapse()
+            to_Q = np.asarray(to_Q, dtype=np.int64)
+            p_rows.append(to_Q[to_Q < owned])
+        p_rows = np.sort(np.concatenate(p_rows))
+        self.is_u = PETSc.IS().createGeneral((u_rows + offset).astype(PETSc.IntType), comm=comm)
+        self.is_p = PETSc.IS().createGeneral((p_rows + offset).astype(PETSc.IntType), comm=comm)
+        self.nullspace = _rigid_body_modes(V, sel, comm)
+        self.is_u.compose("nearnullspace", self.nullspace)
+
+        # Pressure block of the preconditioning matrix: −(1/μ) M_p per phase, zero on BC rows
+        # (those keep the identity rows of the Jacobian).
+        trial, test = ufl.TrialFunction(W), ufl.TestFunction(W)
+        ps, qs = ufl.split(trial), ufl.split(test)
+        m = sum(-scale * ps[i] * qs[i] * dx for i, dx, scale in pressure_forms)
+        mform = fem.form(m)
+        self.M = fem.petsc.assemble_matrix(mform, bcs, diagonal=0.0)
+        self.M.assemble()
+        self.P = None
+
+        ksp = PETSc.KSP().create(comm)
+        ksp.setOptionsPrefix(prefix)
+        opts = PETSc.Options()
+        settings = {
+            "ksp_type": "fgmres", "ksp_gmres_restart": 200, "ksp_rtol": rtol, "ksp_atol": 1e-30,
+            "ksp_max_it": max_it, "ksp_norm_type": "unpreconditioned",
+            "pc_type": "fieldsplit", "pc_fieldsplit_type": "schur",
+            "pc_fieldsplit_schur_fact_type": "upper", "pc_fieldsplit_schur_precondition": "a11",
+            "fieldsplit_u_ksp_type": "preonly", "fieldsplit_u_pc_type": "gamg",
+            "fieldsplit_u_pc_gamg_threshold": 0.02, "fieldsplit_u_mg_levels_ksp_type": "chebyshev",
+            "fieldsplit_u_mg_levels_pc_type": "jacobi", "fieldsplit_u_mg_levels_ksp_max_it": 3,
+            "fieldsplit_p_ksp_type": "preonly", "fieldsplit_p_pc_type": "jacobi",
+        }
+        for key, value in settings.items():
+            opts[f"{prefix}{key}"] = value
+        ksp.setFromOptions()
+        ksp.getPC().setFieldSplitIS(("u", self.is_u), ("p", self.is_p))
+        self.ksp = ksp
+        self.options = {"mechanics": "iterative", "ksp_type": "fgmres",
+                        "pc_type": "fieldsplit(schur upper): gamg | jacobi(-M_p/mu)",
+                        "ksp_rtol": rtol, "ksp_max_it": max_it}
+        self.iterations = 0
+
+    def set_operator(self, A) -> None:
+        if self.P is None:
+            self.P = A.duplicate(copy=True)
+        else:
+            A.copy(self.P, structure=PETSc.Mat.Structure.SAME_NONZERO_PATTERN)
+        self.P.axpy(1.0, self.M, structure=PETSc.Mat.Structure.SUBSET_NONZERO_PATTERN)
+        self.ksp.setOperators(A, self.P)
+
+    def destroy(self) -> None:
+        for obj in (self.ksp, self.M, self.P, self.is_u, self.is_p, self.nullspace):
+            if obj is not None:
+                obj.destroy()
+
+
+def _rigid_body_modes(V, sel, comm):
+    """Orthonormal translations and rotations of the (collapsed, blocked) displacement space,
+    restricted to the owned unrolled dofs ``sel`` in the order of the displacement index set."""
+    x = V.tabulate_dof_coordinates()
+    bs = V.dofmap.index_map_bs
+    node, comp = sel // bs, sel % bs
+    xs = x[node]
+    n = len(sel)
+    modes = np.zeros((6, n))
+    for c in range(3):
+        modes[c, comp == c] = 1.0
+    # rotations about z, x, y: (−y, x, 0), (0, −z, y), (z, 0, −x)
+    for k, (a, b) in enumerate(((0, 1), (1, 2), (2, 0))):
+        on_a, on_b = comp == a, comp == b
+        modes[3 + k, on_a] = -xs[on_a, b]
+        modes[3 + k, on_b] = xs[on_b, a]
+    vecs = []
+    for row in modes:
+        v = PETSc.Vec().createMPI((n, PETSc.DECIDE), comm=comm)
+        v.array[:] = row
+        for w in vecs:
+            v.axpy(-v.dot(w), w)
+        v.normalize()
+        vecs.append(v)
+    return PETSc.NullSpace().create(vectors=vecs, comm=comm)
