@@ -8,6 +8,11 @@ the result (SQL rows, then the HDF5 file) and keeps the lease alive from a heart
 Signals: SIGTERM (Slurm pre-emption) and SIGINT stop the worker; a run in progress is released
 back to the queue at once without counting the attempt. SIGKILL cannot be caught: the run's lease
 expires and another worker takes it, with its attempt count raised.
+
+Under Slurm (``SLURM_JOB_ID`` set) the claim records the worker's Slurm job id; once that job has
+ended (cancelled, timed out, node failure) an idle worker or ``lmee status`` requeues the run
+without waiting for the lease (:func:`lmee_hpc.slurm.reconcile`). An SQLite URL there draws a
+warning: SQLite on a network file system is unsafe with many writers.
 """
 
 from __future__ import annotations
@@ -25,6 +30,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable, Iterable
 
+from . import slurm
 from .store import queue
 from .store.arrays import arrays_path, write_arrays
 from .store.engine import Store, open_store
@@ -224,7 +230,8 @@ def run_worker(url: str | None = None, results_root: str | Path | None = None, *
                idle_exit: bool = False, lease_s: float = 60.0, ranks_per_run: int = 1,
                job_ids: Iterable[str] | None = None, poll_s: float = 2.0,
                rich: bool | None = None, comm=None, store: Store | None = None,
-               install_signals: bool = True) -> WorkerSummary:
+               install_signals: bool = True, slurm_sweep_s: float | None = None
+               ) -> WorkerSummary:
     """Claim and execute runs until told to stop.
 
     Collective over ``comm`` (default ``MPI.COMM_WORLD``): every rank must call it.
@@ -244,6 +251,9 @@ def run_worker(url: str | None = None, results_root: str | Path | None = None, *
         comm: the communicator to split (default the world).
         store: an open store to use instead of ``url``.
         install_signals: handle SIGTERM/SIGINT (main thread only).
+        slurm_sweep_s: where ``squeue`` exists, an idle worker asks Slurm at most this often
+            whether the Slurm jobs holding running runs have ended, and requeues their runs
+            (:func:`lmee_hpc.slurm.reconcile`); default lease_s/4 within 5–60 s; 0: never.
 
     Returns:
         A summary; ``reason`` is 'max-runs', 'idle', 'terminated' or 'pipeline-missing'.
@@ -257,13 +267,21 @@ def run_worker(url: str | None = None, results_root: str | Path | None = None, *
     groot = group.rank == 0
     job_ids = list(job_ids) if job_ids is not None else None
     n_groups = comm.size // ranks_per_run
-    worker_id = f"{socket.gethostname()}:{os.getpid()}" + (f"/g{color}" if n_groups > 1 else "")
+    in_slurm = slurm.current_job()  # (SLURM_JOB_ID, label) or None
+    worker_id = f"{socket.gethostname()}:{os.getpid()}" + (f"/g{color}" if n_groups > 1 else "") \
+        + (f" slurm {in_slurm[1]}" if in_slurm else "")
+    slurm_job = in_slurm[0] if in_slurm else None
 
     if pipeline is None:
         pipeline = load_pipeline()
     own_store = store is None and groot
     if groot and store is None:
         store = open_store(url, results_root)
+    if in_slurm and comm.rank == 0 and store.dialect == "sqlite":
+        log.warning("worker under Slurm: " + slurm.SQLITE_WARNING.format(url=store.masked_url()))
+    if slurm_sweep_s is None:
+        slurm_sweep_s = min(60.0, max(5.0, lease_s / 4))
+    next_sweep = time.time() if groot and slurm_sweep_s > 0 and slurm.available() else None
     if rich is None:
         rich = sys.stderr.isatty() and n_groups == 1
     display = _Display(rich) if groot else None
@@ -291,7 +309,11 @@ def run_worker(url: str | None = None, results_root: str | Path | None = None, *
                 elif max_runs is not None and runs >= max_runs:
                     msg = "stop:max-runs"
                 else:
-                    c = queue.claim(store, worker_id, lease_s, job_ids)
+                    c = queue.claim(store, worker_id, lease_s, job_ids, slurm_job)
+                    if c is None and next_sweep is not None and time.time() >= next_sweep:
+                        next_sweep = time.time() + slurm_sweep_s
+                        if _slurm_sweep(store, slurm_job):
+                            c = queue.claim(store, worker_id, lease_s, job_ids, slurm_job)
                     if c is not None:
                         msg = c
                     elif idle_exit and queue.pending_count(store, job_ids) == 0:
@@ -321,6 +343,14 @@ def run_worker(url: str | None = None, results_root: str | Path | None = None, *
         if group is not comm:
             group.Free()
     return summary
+
+
+def _slurm_sweep(store: Store, own_job: str | None) -> int:
+    """Requeue runs held by Slurm jobs that have ended (not waiting for their leases)."""
+    n = slurm.reconcile(store, exclude=[own_job] if own_job else [])
+    if n:
+        log.warning("requeued %d run(s) whose worker's Slurm job had ended", n)
+    return n
 
 
 def _sleep(seconds: float, live: _Live) -> None:

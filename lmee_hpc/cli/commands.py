@@ -97,7 +97,7 @@ def worker(db: DbOpt = None, results: ResultsOpt = None,
                                                help="wait between claims when idle, s")] = 2.0,
            job: JobOpt = None,
            pipeline: Annotated[str | None, typer.Option(
-               "--pipeline", hidden=True,
+               "--pipeline", hidden=True, envvar="LMEE_PIPELINE",
                help="FOR TESTING: module:function used instead of lmee_hpc.pipeline.run_scene")]
            = None,
            verbose: Annotated[bool, typer.Option("--verbose", "-v")] = False) -> None:

@@ -7,7 +7,8 @@ from typing import Annotated
 
 import typer
 
-from .app import (DbOpt, FormatOpt, JobOpt, app, emit, handle_errors, print_json, split_columns)
+from .app import (DbOpt, FormatOpt, JobOpt, ResultsOpt, app, emit, handle_errors, print_json,
+                  split_columns)
 
 
 @app.command()
@@ -15,32 +16,47 @@ from .app import (DbOpt, FormatOpt, JobOpt, app, emit, handle_errors, print_json
 def status(db: DbOpt = None, job: JobOpt = None,
            running: Annotated[bool, typer.Option("--running", "-r",
                                                  help="also list running runs")] = False,
-           format: FormatOpt = "table") -> None:
-    """Runs per job and state (queued / running / done / failed / cancelled)."""
+           format: FormatOpt = "table", results: ResultsOpt = None) -> None:
+    """Runs per job and state (queued / running / done / failed / cancelled), and the Slurm jobs
+    of `lmee slurm submit` with their Slurm state.
+
+    Where squeue exists, runs held by workers whose Slurm job has ended are first put back in
+    the queue (no waiting for their leases).
+    """
+    from ..slurm import reconcile
     from ..store import open_store
     from ..store.queue import job_counts, resolve_jobs
     from ..store.queue import running as running_runs
+    from .slurm import status_rows
 
-    store = open_store(db, create=False)
+    store = open_store(db, results, create=False)
     try:
         ids = None
         if job:
             with store.read() as s:
                 ids = resolve_jobs(s, job)
+        requeued = reconcile(store)
         rows = job_counts(store, ids)
         live = running_runs(store) if running else []
     finally:
         store.dispose()
+    if requeued:
+        typer.echo(f"requeued {requeued} run(s) whose worker's Slurm job had ended", err=True)
+    slurm_rows = status_rows(store.results_root, [r["job_id"] for r in rows])
     for r in rows:
         r["created"] = time.strftime("%Y-%m-%d %H:%M", time.localtime(r["created_at"]))
     cols = ["job_id", "name", "family", "created", "total", "QUEUED", "RUNNING", "DONE",
             "FAILED", "CANCELLED"]
     if format == "json":
-        print_json({"database": store.masked_url(), "jobs": rows, "running": live})
+        print_json({"database": store.masked_url(), "jobs": rows, "running": live,
+                    "slurm": slurm_rows})
         return
     if format == "table":
         typer.echo(f"database {store.masked_url()}")
     emit(rows, cols, format, cols)
+    if slurm_rows and format == "table":
+        typer.echo("")
+        emit(slurm_rows, ["slurm_job", "job", "kind", "submitted", "state"], "table", [])
     if running and format == "table":
         typer.echo("")
         if live:

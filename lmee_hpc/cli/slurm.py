@@ -1,6 +1,9 @@
-"""``lmee slurm submit``: write an sbatch script from ``scripts/slurm/*.sbatch.tmpl`` and submit it.
+"""``lmee slurm submit``: write an sbatch script from a template and submit it; the Slurm part of
+``lmee status``.
 
-Two templates (Python :class:`string.Template`, ``$name`` placeholders, ``$$`` a literal ``$``):
+Two templates (Python :class:`string.Template`, ``$name`` placeholders, ``$$`` a literal ``$``),
+package data in ``lmee_hpc/cli/templates/`` (so they are found in any install; ``scripts/slurm/``
+holds links to them for reading and hand use):
 
 - ``array.sbatch.tmpl``: a job array of ``--workers`` independent single-node workers, each of
   ``--ranks-per-run`` ranks (the default);
@@ -8,8 +11,8 @@ Two templates (Python :class:`string.Template`, ``$name`` placeholders, ``$$`` a
   groups of ``--ranks-per-run`` (chosen when ``--nodes`` or ``--ntasks-per-node`` is given).
 
 The script and the Slurm job ids are kept in ``<results>/slurm/<job name>/``: ``<stamp>-<kind>.sbatch``
-and ``slurm_jobs.json`` (a list of records: Slurm job id, lmee job ids, script, time). The
-database schema is unchanged.
+and ``slurm_jobs.json`` (a list of records: Slurm job id, lmee job ids, script, time), which
+``lmee status`` reads to show those jobs and their Slurm states.
 """
 
 from __future__ import annotations
@@ -22,11 +25,14 @@ import shutil
 import subprocess
 import sys
 import time
+from importlib import resources
 from pathlib import Path
 from string import Template
 from typing import Annotated, Any
 
 import typer
+
+from ..slurm import SQLITE_WARNING
 
 from .app import EXIT_FAILED, EXIT_USAGE, DbOpt, ResultsOpt, app, fail, handle_errors
 
@@ -37,17 +43,10 @@ app.add_typer(slurm_app, name="slurm")
 #: Exit code when ``sbatch`` is not on PATH (the shell's "command not found").
 EXIT_NO_SBATCH = 127
 
-TEMPLATE_DIR = Path(__file__).resolve().parents[2] / "scripts" / "slurm"
-
-SQLITE_WARNING = (
-    "warning: {url} is an SQLite database. SQLite on a network file system (NFS, Lustre, GPFS) "
-    "is unsafe with many writers: workers on several nodes can corrupt it or stall on locks. "
-    "Use PostgreSQL for cluster work (--db postgresql+psycopg://user@host/db, password in "
-    "~/.pgpass); SQLite is fine only for workers on one node with the file on a local disk.")
-
-
-def template_path(kind: str) -> Path:
-    return TEMPLATE_DIR / f"{kind}.sbatch.tmpl"
+def template_text(kind: str) -> str:
+    """The text of the ``<kind>.sbatch.tmpl`` package resource."""
+    return (resources.files("lmee_hpc.cli") / "templates" / f"{kind}.sbatch.tmpl").read_text(
+        encoding="utf-8")
 
 
 def url_without_password(url: str) -> str:
@@ -103,8 +102,8 @@ def script_values(*, kind: str, job_name: str, job_ids: list[str], db_url: str, 
 
 
 def render(kind: str, values: dict[str, str]) -> str:
-    """Fill ``scripts/slurm/<kind>.sbatch.tmpl`` (every placeholder must have a value)."""
-    return Template(template_path(kind).read_text(encoding="utf-8")).substitute(values)
+    """Fill the ``<kind>.sbatch.tmpl`` template (every placeholder must have a value)."""
+    return Template(template_text(kind)).substitute(values)
 
 
 def _lmee_executable() -> str:
@@ -245,3 +244,41 @@ def mask_url_text(text: str, url: str) -> str:
     from ..store.engine import mask_text
 
     return mask_text(text, url)
+
+
+# --------------------------------------------------------------------------------------------
+# The Slurm part of ``lmee status``
+
+def submissions(results_root: Path, job_ids: list[str]) -> list[dict[str, Any]]:
+    """The ``<results>/slurm/*/slurm_jobs.json`` records of ``lmee slurm submit`` for any of
+    ``job_ids``, oldest first (unreadable files are skipped)."""
+    wanted = set(job_ids)
+    out = []
+    for f in sorted((results_root / "slurm").glob("*/slurm_jobs.json")):
+        try:
+            entries = json.loads(f.read_text(encoding="utf-8"))
+        except (OSError, ValueError):
+            continue
+        out += [e for e in entries if isinstance(e, dict) and wanted & set(e.get("job_ids", []))]
+    return sorted(out, key=lambda e: e.get("submitted_at") or 0)
+
+
+def status_rows(results_root: Path, job_ids: list[str]) -> list[dict[str, Any]]:
+    """One row per recorded Slurm job of these lmee jobs: its id, lmee job, kind, submission
+    time and Slurm state (from squeue/sacct when present, else ``-``), with its array tasks."""
+    from ..slurm import job_states, summary
+
+    recs = submissions(results_root, job_ids)
+    states = job_states(r["slurm_job_id"] for r in recs if r.get("slurm_job_id")) if recs else {}
+    rows = []
+    for r in recs:
+        jobs = states.get(str(r.get("slurm_job_id")), [])
+        at = r.get("submitted_at")
+        rows.append({"slurm_job": r.get("slurm_job_id"), "job": r.get("job_name"),
+                     "kind": r.get("kind"), "workers": r.get("workers"),
+                     "submitted": time.strftime("%Y-%m-%d %H:%M", time.localtime(at)) if at
+                     else None, "state": summary(jobs),
+                     "tasks": [{"id": j.label, "raw_id": j.raw_id, "state": j.state}
+                               for j in sorted(jobs, key=lambda j: j.label)],
+                     "script": r.get("script")})
+    return rows

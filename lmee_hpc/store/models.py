@@ -14,7 +14,7 @@ from sqlalchemy.orm import DeclarativeBase, Mapped, mapped_column
 
 #: Version of the SQL layout. Bump on every change of a table; older or newer databases are
 #: refused by :func:`lmee_hpc.store.engine.open_store`.
-SCHEMA_VERSION = 1
+SCHEMA_VERSION = 2
 
 #: Run states.
 QUEUED, RUNNING, DONE, FAILED, CANCELLED = "QUEUED", "RUNNING", "DONE", "FAILED", "CANCELLED"
@@ -66,6 +66,7 @@ class Run(Base):
     attempts: Mapped[int] = mapped_column(Integer, default=0)
     max_attempts: Mapped[int] = mapped_column(Integer, default=3)
     worker: Mapped[str | None] = mapped_column(String(200))
+    slurm_job: Mapped[str | None] = mapped_column(String(40))  # SLURM_JOB_ID of that worker
     claim_token: Mapped[str | None] = mapped_column(String(32))
     lease_expires_at: Mapped[float | None] = mapped_column(Float)
     created_at: Mapped[float] = mapped_column(Float)
@@ -80,7 +81,8 @@ class Run(Base):
     log_path: Mapped[str | None] = mapped_column(Text)
 
     __table_args__ = (Index("ix_runs_state_seq", "state", "seq"),
-                      Index("ix_runs_state_lease", "state", "lease_expires_at"))
+                      Index("ix_runs_state_lease", "state", "lease_expires_at"),
+                      Index("ix_runs_state_slurm", "state", "slurm_job"))
 
 
 class JobRun(Base):

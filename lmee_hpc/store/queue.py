@@ -5,6 +5,7 @@ Life of a run::
     QUEUED --claim--> RUNNING --complete--> DONE
                         | fail (classified LmeeError)        --> FAILED
                         | fail (unexpected error), lease lost --> QUEUED (or FAILED at the limit)
+                        | worker's Slurm job ended           --> QUEUED (or FAILED at the limit)
                         | release (SIGTERM)                   --> QUEUED (attempt not counted)
     QUEUED/RUNNING --cancel--> CANCELLED;  FAILED/CANCELLED --retry--> QUEUED
 
@@ -141,21 +142,55 @@ def requeue_expired(store: Store, session, now: float | None = None) -> int:
         q = q.with_for_update(skip_locked=True)
     n = 0
     for run in session.scalars(q).all():
-        reason = (f"lease expired: worker {run.worker} stopped renewing it during attempt "
-                  f"{run.attempts}")
-        if run.attempts >= run.max_attempts:
-            run.state, run.finished_at = FAILED, now
-            run.failure_class = "LEASE_EXPIRED"
-            run.failure_message = f"{reason}; attempt limit {run.max_attempts} reached"
-        else:
-            run.state, run.failure_class, run.failure_message = QUEUED, None, reason
-        run.worker = run.claim_token = run.lease_expires_at = None
+        _requeue_lost(run, now, "LEASE_EXPIRED", f"lease expired: worker {run.worker} stopped "
+                      f"renewing it during attempt {run.attempts}")
         n += 1
     return n
 
 
-def claim(store: Store, worker: str, lease_s: float, job_ids: Iterable[str] | None = None
-          ) -> Claim | None:
+def _requeue_lost(run: Run, now: float, failure_class: str, reason: str) -> None:
+    """An attempt whose worker is gone: back to the queue, or FAILED at the attempt limit."""
+    if run.attempts >= run.max_attempts:
+        run.state, run.finished_at = FAILED, now
+        run.failure_class = failure_class
+        run.failure_message = f"{reason}; attempt limit {run.max_attempts} reached"
+    else:
+        run.state, run.failure_class, run.failure_message = QUEUED, None, reason
+    run.worker = run.slurm_job = run.claim_token = run.lease_expires_at = None
+
+
+def slurm_holders(store: Store) -> list[str]:
+    """Slurm job ids of the workers holding RUNNING runs (one cheap indexed query)."""
+    with store.read() as s:
+        return sorted(s.scalars(select(Run.slurm_job).distinct().where(
+            Run.state == RUNNING, Run.slurm_job.is_not(None))))
+
+
+def requeue_slurm_ended(store: Store, ended: dict[str, str]) -> int:
+    """Requeue the RUNNING runs held by Slurm jobs that have ended (FAILED at the attempt limit),
+    without waiting for their leases. ``ended`` maps a Slurm job id to its final state.
+
+    Returns:
+        Number of runs touched.
+    """
+    if not ended:
+        return 0
+    now = time.time()
+    n = 0
+    with store.write() as s:
+        q = select(Run).where(Run.state == RUNNING, Run.slurm_job.in_(list(ended)))
+        if _pg(store):
+            q = q.with_for_update(skip_locked=True)
+        for run in s.scalars(q).all():
+            _requeue_lost(run, now, "SLURM_JOB_ENDED",
+                          f"Slurm job {run.slurm_job} of worker {run.worker} ended "
+                          f"({ended[run.slurm_job]}) during attempt {run.attempts}")
+            n += 1
+    return n
+
+
+def claim(store: Store, worker: str, lease_s: float, job_ids: Iterable[str] | None = None,
+          slurm_job: str | None = None) -> Claim | None:
     """Atomically take the oldest queued run (expired leases are requeued first).
 
     SQLite: the whole step runs under ``BEGIN IMMEDIATE`` (one writer at a time). PostgreSQL:
@@ -166,6 +201,8 @@ def claim(store: Store, worker: str, lease_s: float, job_ids: Iterable[str] | No
         worker: a label for this worker (host:pid/group), stored with the claim.
         lease_s: lease length, s; the worker must heartbeat well before it runs out.
         job_ids: only claim runs of these jobs (``lmee run``); None: any run.
+        slurm_job: ``SLURM_JOB_ID`` of the worker, stored with the claim so that the run can be
+            requeued as soon as that Slurm job ends (:func:`requeue_slurm_ended`).
 
     Returns:
         The claim, or None if nothing is queued.
@@ -184,6 +221,7 @@ def claim(store: Store, worker: str, lease_s: float, job_ids: Iterable[str] | No
             return None
         token = uuid.uuid4().hex
         run.state, run.attempts, run.worker, run.claim_token = RUNNING, run.attempts + 1, worker, token
+        run.slurm_job = slurm_job
         run.lease_expires_at, run.claimed_at, run.heartbeat_at = now + lease_s, now, now
         run.progress_step = run.progress_steps = run.progress_lambda = None
         run.finished_at = None
@@ -258,7 +296,7 @@ def fail(store: Store, c: Claim, failure_class: str, message: str, retry: bool =
         else:
             run.state, run.finished_at = FAILED, now
             run.failure_class, run.failure_message = failure_class, message
-        run.worker = run.claim_token = run.lease_expires_at = None
+        run.worker = run.slurm_job = run.claim_token = run.lease_expires_at = None
         return run.state
 
 
@@ -266,8 +304,8 @@ def release(store: Store, c: Claim, reason: str) -> bool:
     """Put the run back in the queue at once without counting the attempt (SIGTERM)."""
     with store.write() as s:
         return s.execute(update(Run).where(*_mine(c)).values(
-            state=QUEUED, attempts=Run.attempts - 1, worker=None, claim_token=None,
-            lease_expires_at=None, failure_message=reason)).rowcount == 1
+            state=QUEUED, attempts=Run.attempts - 1, worker=None, slurm_job=None,
+            claim_token=None, lease_expires_at=None, failure_message=reason)).rowcount == 1
 
 
 # --------------------------------------------------------------------------------------------
@@ -337,7 +375,7 @@ def retry(store: Store, jobs: Iterable[str] = (), runs: Iterable[str] = (),
             return 0
         return s.execute(update(Run).where(cond, Run.state.in_(list(states))).values(
             state=QUEUED, attempts=0, finished_at=None, failure_class=None,
-            failure_message=None, worker=None, claim_token=None)).rowcount
+            failure_message=None, worker=None, slurm_job=None, claim_token=None)).rowcount
 
 
 def job_counts(store: Store, job_ids: Iterable[str] | None = None) -> list[dict[str, Any]]:
@@ -372,12 +410,13 @@ def running(store: Store) -> list[dict[str, Any]]:
     with store.read() as s:
         rows = s.execute(select(Run.run_id, Run.family, Run.worker, Run.attempts,
                                 Run.progress_step, Run.progress_steps, Run.progress_lambda,
-                                Run.heartbeat_at, Run.claimed_at, Run.lease_expires_at)
+                                Run.heartbeat_at, Run.claimed_at, Run.lease_expires_at,
+                                Run.slurm_job)
                          .where(Run.state == RUNNING).order_by(Run.claimed_at)).all()
     return [dict(run_id=r[0], family=r[1], worker=r[2], attempt=r[3], step=r[4], steps=r[5],
                  lam=r[6], heartbeat_age_s=now - r[7] if r[7] else None,
                  elapsed_s=now - r[8] if r[8] else None,
-                 lease_left_s=r[9] - now if r[9] else None) for r in rows]
+                 lease_left_s=r[9] - now if r[9] else None, slurm_job=r[10]) for r in rows]
 
 
 def pending_count(store: Store, job_ids: Iterable[str] | None = None) -> int:

@@ -1,5 +1,6 @@
-"""``lmee slurm submit``: the rendered sbatch scripts, --dry-run, the SQLite warning, and the
-Slurm job id recorded from a fake ``sbatch`` on PATH. (No real Slurm here: the fake prints an id.)"""
+"""``lmee slurm submit``: the rendered sbatch scripts, --dry-run, the SQLite warning, the Slurm
+job id recorded from a fake ``sbatch`` on PATH, the Slurm part of ``lmee status``, the templates as
+package data. (No real Slurm here: the fake prints an id; tests/slurm uses a real one.)"""
 
 from __future__ import annotations
 
@@ -100,3 +101,60 @@ def test_ranks_must_divide(tmp_path):
                "--ranks-per-run", 2, "--dry-run", "--db", f"sqlite:///{tmp_path / 'x.db'}")
     assert r.exit_code == 2
     assert "does not divide" in r.output
+
+
+def test_status_shows_recorded_slurm_jobs_with_or_without_squeue(tmp_path, monkeypatch):
+    spec = write_job(tmp_path, name="st", grid={"k": [1.5, 1.6]})
+    fake = tmp_path / "bin"
+    fake.mkdir()
+    (fake / "sbatch").write_text('#!/bin/sh\necho 5150\n')
+    (fake / "sbatch").chmod(0o755)
+    monkeypatch.setenv("PATH", str(fake))  # sbatch only: no squeue, no sacct
+    monkeypatch.chdir(tmp_path)
+    db, results = f"sqlite:///{tmp_path / 'lmee.db'}", tmp_path / "results"
+    assert invoke("slurm", "submit", spec, "--workers", 2, "--db", db,
+                  "--results", results).exit_code == 0
+    r = invoke("status", "--db", db, "--results", results)
+    assert r.exit_code == 0, r.output
+    line = next(x for x in r.output.splitlines() if x.startswith("5150"))
+    assert line.split()[1:3] == ["st", "array"] and line.split()[-1] == "-"
+    # With squeue: the states of the array tasks.
+    (fake / "squeue").write_text('#!/bin/sh\nprintf "5151|5150|5150_0|RUNNING\\n'
+                                 '5150|5150|5150_1|PENDING\\n"\n')
+    (fake / "squeue").chmod(0o755)
+    r = invoke("status", "--db", db, "--results", results, "--format", "json")
+    assert r.exit_code == 0, r.output
+    rows = json.loads(r.output)["slurm"]
+    assert [x["slurm_job"] for x in rows] == ["5150"]
+    assert rows[0]["state"] == "RUNNING 5150_0, PENDING 5150_1"
+
+
+def test_templates_are_package_data_of_a_normal_install(tmp_path):
+    """A wheel (not an editable install) carries the templates, and scripts/slurm/ only links
+    to them: one copy of each."""
+    import shutil
+    import subprocess
+    import sys
+    import zipfile
+
+    repo = Path(__file__).resolve().parents[2]
+    for kind in ("array", "mpi"):
+        link = repo / "scripts" / "slurm" / f"{kind}.sbatch.tmpl"
+        assert link.is_symlink()
+        assert link.resolve() == repo / "lmee_hpc" / "cli" / "templates" / f"{kind}.sbatch.tmpl"
+    src = tmp_path / "src"
+    src.mkdir()
+    for name in ("pyproject.toml", "README.md"):
+        shutil.copy(repo / name, src / name)
+    shutil.copytree(repo / "lmee_hpc", src / "lmee_hpc",
+                    ignore=shutil.ignore_patterns("__pycache__", "*.pyc"))
+    proc = subprocess.run([sys.executable, "-m", "pip", "wheel", "-q", "--no-deps",
+                           "--no-build-isolation", "-w", str(tmp_path / "dist"), str(src)],
+                          capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    wheel = next((tmp_path / "dist").glob("lmee_hpc-*.whl"))
+    with zipfile.ZipFile(wheel) as z:
+        for kind in ("array", "mpi"):
+            name = f"lmee_hpc/cli/templates/{kind}.sbatch.tmpl"
+            assert z.read(name).decode() == (repo / "scripts" / "slurm" /
+                                             f"{kind}.sbatch.tmpl").read_text()
