@@ -67,6 +67,9 @@ class Richardson:
     Attributes:
         ok: True when an extrapolation was made.
         reason: why not (``ok`` False), else "".
+        code: the reason as a short tag (``non-monotone``, ``order-out-of-range``,
+            ``no-difference``, ``too-few-levels``, ``bad-mesh-sizes``, ``non-finite``, or the
+            caller's own), else "".
         method: "richardson" (three or more levels), "two_level" (assumed order), or None.
         order: observed (or assumed) order p.
         limit: extrapolated value f∞.
@@ -77,6 +80,7 @@ class Richardson:
 
     ok: bool
     reason: str = ""
+    code: str = ""
     method: str | None = None
     order: float | None = None
     limit: float | None = None
@@ -85,8 +89,9 @@ class Richardson:
     values: list[float] = field(default_factory=list)
 
 
-def _refuse(reason: str, h, f) -> Richardson:
-    return Richardson(ok=False, reason=reason, errors=[None] * len(f), h=list(h), values=list(f))
+def _refuse(reason: str, h, f, code: str = "refused") -> Richardson:
+    return Richardson(ok=False, reason=reason, code=code, errors=[None] * len(f), h=list(h),
+                      values=list(f))
 
 
 def _solve_order(e21: float, e32: float, r21: float, r32: float) -> float:
@@ -126,16 +131,16 @@ def richardson(h: Sequence[float], values: Sequence[float], formal_order: float 
         raise ValueError("h and values must be 1-D sequences of the same length")
     n = len(h_arr)
     if n and not (np.all(np.isfinite(h_arr)) and np.all(np.isfinite(f_arr))):
-        return _refuse("non-finite mesh size or value", h, values)
+        return _refuse("non-finite mesh size or value", h, values, "non-finite")
     if np.any(h_arr <= 0):
-        return _refuse("mesh sizes must be positive", h, values)
+        return _refuse("mesh sizes must be positive", h, values, "bad-mesh-sizes")
     if len(set(h_arr.tolist())) != n:
-        return _refuse("two levels have the same mesh size", h, values)
+        return _refuse("two levels have the same mesh size", h, values, "bad-mesh-sizes")
     order = np.argsort(h_arr)  # finest first
     hs, fs = h_arr[order], f_arr[order]
     if n < 2 or (n == 2 and formal_order is None):
         return _refuse(f"{n} level(s): need 3 for an observed order (or 2 with an assumed "
-                       f"formal order)", h, values)
+                       f"formal order)", h, values, "too-few-levels")
     scale = max(abs(fs[0]), np.finfo(float).tiny)
     f1, f2 = float(fs[0]), float(fs[1])
     r21 = float(hs[1] / hs[0])
@@ -144,17 +149,17 @@ def richardson(h: Sequence[float], values: Sequence[float], formal_order: float 
         method = "two_level"
         if abs(f1 - f2) <= rtol_same * scale:
             return _refuse("the two levels give the same value: nothing to extrapolate",
-                           h, values)
+                           h, values, "no-difference")
     else:
         f3 = float(fs[2])
         r32 = float(hs[2] / hs[1])
         e21, e32 = f2 - f1, f3 - f2
         if abs(e21) <= rtol_same * scale or abs(e32) <= rtol_same * scale:
             return _refuse("differences between levels at round-off level: nothing to "
-                           "extrapolate", h, values)
+                           "extrapolate", h, values, "no-difference")
         if (e21 > 0) != (e32 > 0):
             return _refuse("non-monotone: the differences between levels change sign (no "
-                           "asymptotic range)", h, values)
+                           "asymptotic range)", h, values, "non-monotone")
         if math.isclose(r21, r32, rel_tol=1e-9):
             p = math.log(e32 / e21) / math.log(r21)
         else:
@@ -163,7 +168,8 @@ def richardson(h: Sequence[float], values: Sequence[float], formal_order: float 
         lo, hi = p_range
         if not (lo <= p <= hi) or not math.isfinite(p):
             return _refuse(f"observed order p = {p:.3g} outside the plausible range "
-                           f"[{lo:g}, {hi:g}] (not in the asymptotic range)", h, values)
+                           f"[{lo:g}, {hi:g}] (not in the asymptotic range)", h, values,
+                           "order-out-of-range")
     limit = f1 + (f1 - f2) / (r21 ** p - 1.0)
     errors = [float(abs(v - limit)) for v in f_arr]
     return Richardson(ok=True, method=method, order=float(p), limit=float(limit), errors=errors,
@@ -273,10 +279,11 @@ def accuracy_report(store, jobs: Iterable[str], out_dir: str | Path,
             vals = [_num(r.get(key)) for r in lv]
             if any(v is None for v in vals):
                 est[key] = _refuse(f"{key} missing on some level", hs,
-                                   [math.nan if v is None else v for v in vals])
+                                   [math.nan if v is None else v for v in vals],
+                                   "missing-value")
             elif missing and len(lv) < 3:
                 est[key] = _refuse(f"incomplete study: {len(lv)} of {n_planned} levels DONE",
-                                   hs, vals)
+                                   hs, vals, "incomplete")
             else:  # the two-level estimate only for a study planned with two levels
                 est[key] = richardson(hs, vals,
                                       formal_order=formal_order if n_planned == 2 else None)

@@ -10,7 +10,9 @@ level (``geometry``, ``material``, ``loading``, ``mesh``, ``solver``, ``outputs`
 * ``seeds``: a list of seeds, or ``{start, count}``, for stochastic families (those whose geometry
   has a ``seed`` field); each seed is one run;
 * ``convergence``: ``{levels, ratio}``, runs the scene on ``levels`` meshes with
-  ``mesh.h`` divided by ``ratio`` per level (for the error estimate of DESIGN.md §4 C7);
+  ``mesh.h`` divided by ``ratio`` per level (for the error estimate of DESIGN.md §4 C7); the
+  store writes each level's Richardson estimate when the last level is done, and
+  ``outputs.error_estimate`` is dropped from the levels (the study wins);
 * ``max_attempts``: how often a run may be started before a lost lease makes it FAILED;
 * ``output_dir``: folder for this job's HDF5 array files, relative to the spec file's folder.
 
@@ -250,6 +252,8 @@ class JobSpec(Strict):
             level = overrides.pop(("__level__",), None)
             for path, value in overrides.items():
                 doc[path[0]][path[1]] = value
+            if level is not None:  # the study gives every level its estimate: no coarse solve
+                doc["outputs"].pop("error_estimate", None)
             label = ", ".join(f"{names[p]}={v!r}" for p, v in overrides.items())
             where = f"run {index + 1} of {len(combos)}" + (f" ({label})" if label else "")
             try:

@@ -16,7 +16,8 @@ from __future__ import annotations
 import math
 from typing import Annotated, Literal, Union
 
-from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
+from pydantic import BaseModel, ConfigDict, Field, field_validator, model_serializer, \
+    model_validator
 
 
 class Strict(BaseModel):
@@ -229,6 +230,21 @@ class Outputs(Strict):
     fields: bool = Field(False, description="store displacement, pressure and potential fields "
                                             "(HDF5) at λ_max")
     curves: bool = Field(True, description="store the resistance/stress curve per step")
+    error_estimate: Literal["none", "two_level"] = Field(
+        "none", description="'two_level': also solve the scene on a mesh with h × 2 (h_far kept) "
+                            "and store |f_h − f∞| of ΔΩ/Ω0 at λ_max (Ω0 when λ_max = 1) from a "
+                            "two-level Richardson estimate with assumed order 2; costs one "
+                            "coarser solve. Ignored inside a convergence study (the study gives "
+                            "every level its Richardson estimate). 'none': no estimate")
+
+    @model_serializer(mode="wrap")
+    def _omit_default_estimate(self, handler):
+        # Left out at its default, so the canonical JSON, and with it the id of every run and
+        # job that does not ask for an estimate, is what it was before this option existed.
+        d = handler(self)
+        if isinstance(d, dict) and d.get("error_estimate") == "none":
+            d.pop("error_estimate")
+        return d
 
 
 class SceneSpec(Strict):
