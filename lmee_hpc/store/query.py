@@ -2,6 +2,8 @@
 
 Row keys (JSON output; also the ``--columns`` names): see :data:`ROW_KEYS`. ``params`` is the run's
 family and swept parameters as one flat object; ``t_<stage>`` are the stage times in seconds.
+``error_method`` says how ``error_estimate`` was obtained (:mod:`lmee_hpc.errorest`); a DONE run
+without an estimate shows ``none`` (also in ``--where``).
 """
 
 from __future__ import annotations
@@ -10,7 +12,7 @@ import json
 import math
 from typing import Any, Iterable
 
-from sqlalchemy import Float, String, Text, cast, select
+from sqlalchemy import Float, String, Text, case, cast, func, select
 
 from .engine import Store
 from .models import CurvePoint, Job, JobRun, Result, Run
@@ -28,12 +30,15 @@ RUN_COLUMNS = {"run_id": Run.run_id, "job_id": JobRun.job_id, "job": Job.name,
                "worker": Run.worker}
 _STR_COLUMNS = {"run_id", "job_id", "job", "family", "state", "failure_class",
                 "failure_message", "worker"}
+#: How the error estimate was made; "none" for a DONE run without one (NULL in the table).
+ERROR_METHOD = case((Run.state == "DONE", func.coalesce(Result.error_method, "none")),
+                    else_=Result.error_method)
 
 ROW_KEYS = (["run_id", "job_id", "job", "family", "params", "state", "attempts", "failure_class",
              "failure_message"] + list(RESULT_COLUMNS) + ["error_method", "arrays_path"])
 
 DEFAULT_TABLE_COLUMNS = ["run_id", "job", "family", "params", "state", "gauge_factor", "gamma",
-                         "dR_at_lambda_max", "wall_time_s"]
+                         "dR_at_lambda_max", "error_estimate", "error_method", "wall_time_s"]
 
 STAT_COLUMNS_DEFAULT = ["gauge_factor", "dR_at_lambda_max", "omega0", "gamma_path", "tortuosity"]
 
@@ -45,6 +50,8 @@ def _resolver(param_keys: set[str]):
             return ColumnRef(RESULT_COLUMNS[name], kind)
         if name in RUN_COLUMNS:
             return ColumnRef(RUN_COLUMNS[name], "str" if name in _STR_COLUMNS else "num")
+        if name == "error_method":
+            return ColumnRef(ERROR_METHOD, "str")
         key = name[len("params."):] if name.startswith("params.") else name
         if key in param_keys or name.startswith("params."):
             def acc(kind: str, key=key):
@@ -52,7 +59,7 @@ def _resolver(param_keys: set[str]):
                 return el.as_string() if kind == "str" else (
                     el.as_boolean() if kind == "bool" else el.as_float())
             return ColumnRef(json_accessor=acc)
-        known = sorted(RESULT_COLUMNS) + sorted(RUN_COLUMNS)
+        known = sorted([*RESULT_COLUMNS, "error_method"]) + sorted(RUN_COLUMNS)
         raise WhereError(f"--where: unknown name {name!r}. Columns: {', '.join(known)}; "
                          f"parameters: {', '.join(sorted(param_keys)) or '(none yet)'} "
                          f"(also as params.NAME)")
@@ -112,7 +119,7 @@ def query_rows(store: Store, jobs: Iterable[str] = (), families: Iterable[str] =
              "family": Run.family, "state": Run.state}
     optional = {"attempts": Run.attempts, "failure_class": Run.failure_class,
                 "failure_message": Run.failure_message, **RESULT_COLUMNS,
-                "error_method": Result.error_method, "arrays_path": Result.arrays_path}
+                "error_method": ERROR_METHOD, "arrays_path": Result.arrays_path}
     picked = {k: c for k, c in optional.items() if want is None or k in want}
     param_cols = set() if want is None else {c for c in want if c not in fixed and c not in
                                              optional and c != "params" and
@@ -168,11 +175,12 @@ _INF = math.inf
 def curve_rows(store: Store, jobs: Iterable[str] = (), families: Iterable[str] = (),
                states: Iterable[str] = (), where: str | None = None) -> list[dict[str, Any]]:
     """Curve points of the selected runs: run_id, job_id, params, step, lambda, dR (ΔΩ/Ω0),
-    omega (ohm), stress (nominal, Pa), stress_dimless (P/μ)."""
+    omega (ohm), stress (nominal, Pa), stress_dimless (P/μ), and the run's error_estimate and
+    error_method."""
     with store.read() as s:
         q = (select(JobRun.job_id, JobRun.params, CurvePoint.run_id, CurvePoint.step,
                     CurvePoint.lam, CurvePoint.dR, CurvePoint.omega, CurvePoint.stress,
-                    CurvePoint.stress_dimless)
+                    CurvePoint.stress_dimless, Result.error_estimate, ERROR_METHOD)
              .select_from(JobRun).join(Run, Run.run_id == JobRun.run_id)
              .join(Job, Job.job_id == JobRun.job_id)
              .outerjoin(Result, Result.run_id == Run.run_id)
@@ -183,7 +191,8 @@ def curve_rows(store: Store, jobs: Iterable[str] = (), families: Iterable[str] =
         rows = s.execute(q).all()
     return [{"run_id": r[2], "job_id": r[0], "params": r[1], "step": r[3], "lambda": r[4],
              "dR": _finite(r[5]), "omega": _finite(r[6]), "stress": _finite(r[7]),
-             "stress_dimless": _finite(r[8])} for r in rows]
+             "stress_dimless": _finite(r[8]), "error_estimate": _finite(r[9]),
+             "error_method": r[10]} for r in rows]
 
 
 # t_{0.975, ν} for the 95 % confidence interval of a mean from ν + 1 samples.

@@ -23,7 +23,7 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any, Iterable
 
 from sqlalchemy import func, insert, or_, select, update
-from sqlalchemy.exc import IntegrityError
+from sqlalchemy.exc import IntegrityError, OperationalError
 
 from .engine import Store
 from .models import (CANCELLED, DONE, FAILED, FINAL_STATES, QUEUED, RUNNING, STATES, Job, JobRun,
@@ -88,11 +88,16 @@ def submit(store: Store, job: "JobSpec", plans: "list[RunPlan]", source: str | N
     """
     for attempt in range(3):
         try:
-            return _submit_once(store, job, plans, source, output_dir)
+            rep = _submit_once(store, job, plans, source, output_dir)
+            break
         except IntegrityError:  # a concurrent submit inserted one of our runs first
             if attempt == 2:
                 raise
-    raise AssertionError("unreachable")
+    if job.convergence is not None and not rep.job_existed and rep.n_new < rep.n_runs:
+        from .studies import backfill_jobs  # levels already done elsewhere: their estimates
+
+        backfill_jobs(store, [rep.job_id])
+    return rep
 
 
 def _submit_once(store, job, plans, source, output_dir) -> SubmitReport:
@@ -254,14 +259,34 @@ def complete(store: Store, c: Claim, result_row: dict[str, Any],
              curve_rows: list[dict[str, Any]]) -> bool:
     """Mark the attempt DONE and store its scalars and curve points, in one transaction.
 
+    When the run is the last level of a convergence study to finish, the same transaction
+    writes the study's error estimate into every level (:mod:`lmee_hpc.store.studies`).
+
     Returns:
         False (and nothing stored) if the attempt had lost its lease or was cancelled.
     """
+    for attempt in range(3):
+        try:
+            return _complete_once(store, c, result_row, curve_rows)
+        except OperationalError as exc:  # PostgreSQL: a deadlock with a bulk cancel/retry
+            if getattr(exc.orig, "sqlstate", None) not in _RETRY_SQLSTATES or attempt == 2:
+                raise
+    raise AssertionError("unreachable")
+
+
+#: PostgreSQL deadlock_detected, serialization_failure: the transaction may simply be repeated.
+_RETRY_SQLSTATES = ("40P01", "40001")
+
+
+def _complete_once(store, c, result_row, curve_rows) -> bool:
+    from . import studies
     from .models import CurvePoint, Result
 
     now = time.time()
     try:
         with store.write() as s:
+            mine = studies.studies_of(s, c.run_id)
+            studies.lock(store, s, mine)  # before our own row: one lock order for everyone
             n = s.execute(update(Run).where(*_mine(c)).values(
                 state=DONE, finished_at=now, lease_expires_at=None, claim_token=None,
                 failure_class=None, failure_message=None)).rowcount
@@ -270,6 +295,7 @@ def complete(store: Store, c: Claim, result_row: dict[str, Any],
             s.execute(insert(Result), [dict(result_row, run_id=c.run_id, stored_at=now)])
             if curve_rows:
                 s.execute(insert(CurvePoint), [dict(r, run_id=c.run_id) for r in curve_rows])
+            studies.backfill(s, mine)
     except _LeaseLost:
         return False
     return True
