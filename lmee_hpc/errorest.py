@@ -15,7 +15,8 @@ Every stored run says how its ``error_estimate`` was obtained, in ``error_method
   ``order-out-of-range``, ``no-difference``); ``error_estimate`` is NULL.
 * ``"two_level-failed: <FAILURE_CLASS>"``: the coarse solve of a two-level estimate failed (the
   run itself stands); ``error_estimate`` is NULL.
-* NULL (shown ``none``): no estimate was asked for, or the study is not complete yet.
+* NULL (shown ``none``): no estimate was asked for, the study is not complete yet, or the
+  sample does not percolate (Ω = ∞: nothing to estimate).
 
 The long reason and the numbers behind an estimate (levels, values, order, limit) are in the
 result record's ``error_detail``.
