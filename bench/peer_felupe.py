@@ -9,7 +9,7 @@ Two scenes, one rank, deterministic meshes (a structured block; gmsh with fixed 
 * ``block``: a homogeneous incompressible neo-Hookean block in uniaxial stretch (quarter model,
   mirror planes y = 0 and z = 0). Exact nominal stress μ(λ − λ⁻²) (DESIGN.md check C2).
 * ``inclusion``: one liquid droplet (radius R) in the middle of a cube of side 6.4 R (φ = 1.6 %,
-  quarter model, the scene of check C3; gmsh, h = 0.15 R at the droplet, 0.5 R far from it).
+  quarter model, the scene of check C3; gmsh, h = 0.2 R at the droplet, 0.6 R far from it).
   The liquid is a very soft incompressible solid of shear modulus ε·μ in both codes (lmee_hpc
   ``material.lm_model: soft_solid``); lmee_hpc's own ``fluid_cavity`` model on the same mesh is
   reported beside it.
@@ -376,8 +376,8 @@ def main(argv=None) -> int:
     ap.add_argument("--repeat", type=int, default=2, help="runs per code, alternating (best kept)")
     ap.add_argument("--steps", type=int, default=5, help="load steps (default 5)")
     ap.add_argument("--lambda-max", type=float, default=1.5, help="final stretch (default 1.5)")
-    ap.add_argument("--h", type=float, default=0.15, help="inclusion mesh size at the LM, in R")
-    ap.add_argument("--h-far", type=float, default=0.5, help="inclusion mesh size far from it")
+    ap.add_argument("--h", type=float, default=0.2, help="inclusion mesh size at the LM, in R")
+    ap.add_argument("--h-far", type=float, default=0.6, help="inclusion mesh size far from it")
     ap.add_argument("--eps", type=float, default=1e-4, help="LM shear modulus / μ (soft solid)")
     ap.add_argument("--felupe-solver", nargs="+", choices=("superlu", "mumps"),
                     default=["superlu", "mumps"], help="FElupe's linear solver(s) (default both)")
