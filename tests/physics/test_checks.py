@@ -13,7 +13,7 @@ from mpi4py import MPI
 
 from lmee_hpc.pipeline import run_scene
 
-from .scenes import block_scene, spec
+from .scenes import block_scene, spec, zigzag_voxel_scene
 
 pytestmark = pytest.mark.filterwarnings("ignore::DeprecationWarning")
 
@@ -131,3 +131,37 @@ def test_c8_same_numbers_on_one_and_all_ranks():
     assert world.omega0_dimless == pytest.approx(ref[0], rel=1e-6)
     assert [st.dR for st in world.steps] == pytest.approx(ref[1], rel=1e-6)
     assert world.ranks == comm.size
+
+
+#: C9 reference, measured on Debian 12 (DOLFINx 0.5.2, PETSc 3.18, MUMPS 5.5) on the gmsh-free
+#: zig-zag scene: Ω̂0, then (Ω̂, reaction, LM pressure) at λ = 1.15 and 1.3, dimensionless.
+C9_REFERENCE = {"omega0": 6.952601641897123,
+                1.15: (8.884776833178574, 3.091375668805162, -0.008637816383801468),
+                1.3: (11.057607881441621, 5.566948433130701, -0.013166528263129005)}
+
+
+@pytest.mark.mpi
+def test_c9_release_invariance_on_a_mesher_free_scene():
+    """C9 (and C8 on the same mesh): the zig-zag LM bar meshed by DOLFINx alone gives the
+    numbers pinned on Debian 12 on every release and rank count, to 1e-6 relative. The mesh is
+    identical, so only floating-point summation order and the PETSc/MUMPS/hypre versions differ;
+    Newton (rtol 1e-9) and CG (rtol 1e-10) tolerances put the expected spread near 1e-9, and 1e-6
+    is DESIGN's bar for C8. The LM pressure is small (≈ −0.01 μ), so it gets an absolute
+    tolerance of 1e-8 μ."""
+    from lmee_hpc.physics.electrostatics import Electrostatics
+    from lmee_hpc.physics.mechanics import Mechanics
+    from lmee_hpc.physics.stepping import advance
+
+    ms = zigzag_voxel_scene(MPI.COMM_WORLD)
+    mech = Mechanics(ms)
+    es = Electrostatics(ms, mech)
+    assert es.resistance() == pytest.approx(C9_REFERENCE["omega0"], rel=1e-6)
+    history = [1.0]
+    for lam in (1.15, 1.3):
+        advance(mech, history[-1], lam, history, min_increment=1e-4, max_cutbacks=8)
+        omega, force, pressure = C9_REFERENCE[lam]
+        assert es.resistance() == pytest.approx(omega, rel=1e-6)
+        assert mech.reaction() == pytest.approx(force, rel=1e-6)
+        assert mech.lm_state()[0]["pressure"] == pytest.approx(pressure, abs=1e-8)
+        assert mech.min_det_f() > 0
+    mech.destroy()
