@@ -112,6 +112,8 @@ pg_start() {
 sl_port=${LMEE_TEST_SLURM_PORT:-56817}
 sl_dir=${LMEE_TEST_SLURM_DIR:-/tmp/lmee-test-slurm}
 sl_conf=$sl_dir/slurm.conf
+# Changes of the configuration below bump this: running daemons of an older one are restarted.
+sl_conf_id="lmee-test-slurm config 2"
 
 # The pid in FILE if that process is alive and is NAME (pids get reused).
 sl_alive() {
@@ -154,7 +156,8 @@ sl_start() {
     say "installing Debian's slurm-wlm and munge"
     apt_install slurm-wlm slurm-client munge || { sl_skip "apt-get install slurm-wlm munge failed"; return 0; }
   fi
-  if sl_alive "$sl_dir/slurmctld.pid" slurmctld >/dev/null \
+  if grep -qx "# $sl_conf_id" "$sl_conf" 2>/dev/null \
+      && sl_alive "$sl_dir/slurmctld.pid" slurmctld >/dev/null \
       && sl_alive "$sl_dir/slurmd.pid" slurmd >/dev/null \
       && sl_alive "$sl_dir/munge/munged.pid" munged >/dev/null && sl_node_ok; then
     say "reusing the running Slurm in $sl_dir"
@@ -197,6 +200,7 @@ sl_fresh() {
   cat > "$sl_conf" <<CONF
 # Private single-node Slurm of the lmee_hpc tests (scripts/test-services.sh). Works with Slurm
 # 22.05 (Debian 12) and 24.11 (Debian 13).
+# $sl_conf_id
 ClusterName=lmeetest
 SlurmctldHost=$host(127.0.0.1)
 SlurmctldPort=$port
@@ -211,8 +215,9 @@ SlurmctldPidFile=$dir/slurmctld.pid
 SlurmdPidFile=$dir/slurmd.pid
 SlurmctldLogFile=$dir/log/slurmctld.log
 SlurmdLogFile=$dir/log/slurmd.log
-# No cgroups (containers, chroots): plain process tracking.
-ProctrackType=proctrack/linuxproc
+# No cgroups (containers, chroots): tasks are tracked by process group. (proctrack/linuxproc
+# of Slurm 24.11 cannot find the tasks there, so a task that ignores SIGTERM is never killed.)
+ProctrackType=proctrack/pgid
 TaskPlugin=task/none
 # Open MPI's direct launch (mpi4py in each srun task) needs PMIx.
 MpiDefault=pmix

@@ -100,12 +100,13 @@ def test_scancel_term_releases_the_run_and_another_worker_finishes_it(cluster, t
 
 
 def test_scancel_kill_requeues_before_the_lease_expires(cluster, tmp_path):
-    """The holder cannot act on SIGTERM (stubborn pipeline), so Slurm's SIGKILL ends it with
-    the lease still held; the idle second worker sees its Slurm job CANCELLED and requeues the
-    run long before the 30 s lease would have expired."""
+    """The holder cannot act on SIGTERM (stubborn pipeline, 15 s run), so Slurm's SIGKILL ends
+    it with the lease still held; the idle second worker sees its Slurm job CANCELLED and
+    requeues the run long before the 30 s lease would have expired."""
     spec = write_job(tmp_path, name="kill", steps=10)
     jid = cluster.submit(spec, "--workers", 2, "--time", "00:05:00", "--lease", 30,
-                         pipeline="stubborn:run_scene", LMEE_STANDIN_SLEEP=0.5)
+                         pipeline="stubborn:run_scene", LMEE_STUBBORN_SLEEP=1.5,
+                         LMEE_STANDIN_SLEEP=0.05)
     rs = _wait_mid_run(cluster)
     holder, lease_end = rs[0].slurm_job, rs[0].lease_expires_at
     assert len(cluster.tasks(jid)) == 2
@@ -126,7 +127,7 @@ def test_scancel_kill_requeues_before_the_lease_expires(cluster, tmp_path):
 def test_scancel_kill_then_lmee_status_requeues_at_once(cluster, tmp_path):
     spec = write_job(tmp_path, name="status", steps=10)
     jid = cluster.submit(spec, "--workers", 1, "--time", "00:05:00", "--lease", 120,
-                         pipeline="stubborn:run_scene", LMEE_STANDIN_SLEEP=0.5)
+                         pipeline="stubborn:run_scene", LMEE_STUBBORN_SLEEP=1.5)
     rs = _wait_mid_run(cluster)
     assert rs[0].slurm_job == jid
     lease_end = rs[0].lease_expires_at
