@@ -29,7 +29,11 @@ is_root() { [ "$(id -u)" = 0 ]; }
 apt_install() {
   export DEBIAN_FRONTEND=noninteractive
   local policy=/usr/sbin/policy-rc.d own_policy=0
-  if [ ! -e $policy ]; then printf '#!/bin/sh\nexit 101\n' > $policy; chmod 755 $policy; own_policy=1; fi
+  if [ ! -e $policy ]; then
+    printf '#!/bin/sh\nexit 101\n' > $policy
+    chmod 755 $policy
+    own_policy=1
+  fi
   local rc=0
   { apt-get update -qq && apt-get install -y -qq --no-install-recommends \
       -o Dpkg::Options::=--force-confold "$@"; } >&2 || rc=$?
@@ -154,7 +158,10 @@ sl_start() {
   if ! command -v slurmctld >/dev/null || ! command -v slurmd >/dev/null \
       || ! command -v sbatch >/dev/null || ! command -v munged >/dev/null; then
     say "installing Debian's slurm-wlm and munge"
-    apt_install slurm-wlm slurm-client munge || { sl_skip "apt-get install slurm-wlm munge failed"; return 0; }
+    if ! apt_install slurm-wlm slurm-client munge; then
+      sl_skip "apt-get install slurm-wlm munge failed"
+      return 0
+    fi
   fi
   if grep -qx "# $sl_conf_id" "$sl_conf" 2>/dev/null \
       && sl_alive "$sl_dir/slurmctld.pid" slurmctld >/dev/null \
@@ -181,7 +188,10 @@ sl_fresh() {
     port_busy "$port" || port_busy $((port + 1)) || break
     port=$((port + 2))
   done
-  { port_busy "$port" || port_busy $((port + 1)); } && { say "no free ports near $sl_port"; return 1; }
+  if port_busy "$port" || port_busy $((port + 1)); then
+    say "no free ports near $sl_port"
+    return 1
+  fi
   mkdir -p "$dir"/{state,spool,log} "$dir/munge"
   chmod 755 "$dir"
   # munged checks its files: key 0600 and owned by munge; socket folder searchable by all.
