@@ -16,7 +16,7 @@ P_c, one unknown per cluster, that keeps the cluster's volume:
 V_c depends only on the cluster's boundary motion (det ∇φ is a null Lagrangian, and the cubic
 J is integrated exactly), so the displacement dofs inside the liquid metal carry no mechanics:
 their rows are replaced by a mesh-motion extension (the stationarity of a compressible
-neo-Hookean energy ½(tr C − 3) − ln J + ½ ln²J over the LM, whose −ln J barrier keeps the
+neo-Hookean energy ½(tr C − 3) − ln J + ½κ ln²J, κ = 10, over the LM, whose −ln J barrier keeps the
 extension invertible) that moves the LM mesh with its boundary; it carries no mechanics and is
 used only to pull electrostatics back to the reference mesh. Each Newton step
 factorises the sparse Jacobian A once (MUMPS) and eliminates the m cluster pressures through
@@ -62,7 +62,7 @@ class NewtonOutcome:
     converged: bool
     iterations: int
     residual: float
-    reason: str  # "converged", "max_it", "diverged", "nan", "linear_solver"
+    reason: str  # "converged", "max_it", "diverged", "stalled", "nan", "linear_solver"
 
 
 class Mechanics:
@@ -83,8 +83,15 @@ class Mechanics:
 
     #: keep the factorisation while each iteration cuts the residual at least this much
     REUSE_RATE = 0.05
-    EXT_BULK = 1.0
-    EXT_STIFFEN = 0.0
+    #: backtracking halvings of a Newton correction that raises the residual
+    LINE_SEARCH_HALVINGS = 4
+    #: an attempt is abandoned as stalled if after STALL_IT iterations ‖r‖ > STALL_RATIO·‖r₀‖
+    STALL_IT, STALL_RATIO = 10, 1e-3
+    #: bulk modulus κ of the LM mesh extension, relative to its shear modulus 1 (ν ≈ 0.45): an
+    #: extension that resists volume change follows the volume-preserving motion of the liquid
+    #: far better than κ = 1, which squashed the LM cells at the neck crease of a k = 1.7 chain
+    #: to det F ≈ 0.11 at λ = 1.8 (κ = 10: 0.30, and 7 instead of 16 Newton iterations)
+    EXT_BULK = 10.0
 
     def __init__(self, ms, lm_model: str = "fluid_cavity", lm_ratio: float = 1e-4,
                  quadrature_degree: int = 4, rtol: float = 1e-9, atol: float = 1e-11,
@@ -148,15 +155,13 @@ class Mechanics:
                 R = R - Pc * dVdu * dx(tag)
                 self._dV_forms.append(fem.form(dVdu * dx(tag)))
                 self._V_forms.append(fem.form(J * dx(tag)))
-            # Mesh-motion extension of the LM interior: a compressible neo-Hookean energy, whose
-            # −ln J barrier keeps the extension invertible where a harmonic one folds (at the
-            # re-entrant neck creases under large stretch).
+            # Mesh-motion extension of the LM interior: a compressible neo-Hookean energy
+            # ½(tr C − 3) − ln J + ½κ ln²J, whose −ln J barrier keeps the extension invertible
+            # where a harmonic one folds (at the re-entrant neck creases under large stretch).
             Fe = deformation_gradient(u)
             Je = ufl.det(Fe)
             kappa = self.EXT_BULK
             psi = 0.5 * (ufl.tr(Fe.T * Fe) - 3.0) - ufl.ln(Je) + 0.5 * kappa * ufl.ln(Je) ** 2
-            if self.EXT_STIFFEN:
-                psi = self._cell_stiffening(dx_lm) * psi
             r_ext = ufl.derivative(psi * dx_lm, self.w, test)
             self._ext_res = fem.form(r_ext)
             self._ext_jac = fem.form(ufl.derivative(r_ext, self.w, ufl.TrialFunction(self.W)))
@@ -204,19 +209,6 @@ class Mechanics:
             self.solver_options["lm_ratio"] = lm_ratio
 
     # ----------------------------------------------------------------------------------- set-up
-    def _cell_stiffening(self, dx_lm):
-        """DG0 factor (V_med / V_cell)^χ: small cells (necks) are stiffer in the extension."""
-        mesh = self.ms.mesh
-        D0 = compat.function_space(mesh, compat.element(mesh, "DG", 0))
-        vol = fem.Function(D0)
-        b = fem.petsc.assemble_vector(fem.form(ufl.TestFunction(D0) * ufl.dx(domain=mesh)))
-        b.ghostUpdate(addv=PETSc.InsertMode.ADD, mode=PETSc.ScatterMode.REVERSE)
-        v = b.array.copy()
-        ref = float(np.median(v))
-        vol.x.array[:len(v)] = (ref / v) ** self.EXT_STIFFEN
-        vol.x.scatter_forward()
-        return vol
-
     def _setup_bcs(self):
         ms, W = self.ms, self.W
         mesh = ms.mesh
@@ -402,7 +394,8 @@ class Mechanics:
         t2 = time.perf_counter()
         ksp.solve(self.b, self.dw)
         self.krylov_iterations += ksp.getIterationNumber()
-        if ksp.getConvergedReason() <= 0:
+        # a factorisation with (near-)null pivots can return non-finite corrections silently
+        if ksp.getConvergedReason() <= 0 or not np.isfinite(self.dw.norm()):
             return False
         if self.cavity:
             m = len(self._B)
@@ -420,10 +413,18 @@ class Mechanics:
             for Xc, d in zip(self._X, dP):
                 self.dw.axpy(d, Xc)
             self.P -= dP
+            self._dP = dP
         self.timings["solve"] = self.timings.get("solve", 0.0) + time.perf_counter() - t2
         x.axpy(-1.0, self.dw)
         self.w.x.scatter_forward()
         return True
+
+    def _step_back(self, fraction: float) -> None:
+        """Undo ``fraction`` of the last Newton correction (line search)."""
+        compat.petsc_vec(self.w).axpy(fraction, self.dw)
+        self.w.x.scatter_forward()
+        if self.cavity:
+            self.P += fraction * self._dP
 
     def newton(self) -> NewtonOutcome:
         """Solve the current load level from the current state ``w`` (collective).
@@ -432,6 +433,12 @@ class Mechanics:
         the factorisation while the residual keeps falling by at least ``REUSE_RATE`` per
         iteration (a re-solve costs ~1/50 of a factorisation), and refactorise otherwise. Only
         the residual decides convergence, so reuse never changes what is accepted.
+
+        A fresh Newton correction that raises the residual norm is halved (backtracking, at most
+        ``LINE_SEARCH_HALVINGS`` times): near the neck creases at large stretch the full step
+        overshoots. An attempt whose residual is still above ``STALL_RATIO``·‖r₀‖ after
+        ``STALL_IT`` iterations is abandoned as stalled, so the stepper cuts back early instead
+        of spending ``max_it`` iterations on it.
         """
         tm = self.timings
         t0 = time.perf_counter()
@@ -459,9 +466,20 @@ class Mechanics:
                 return NewtonOutcome(False, it, r, "linear_solver")
             t0 = time.perf_counter()
             r_old, r = r, self._assemble_residual()
+            # Backtracking: a full step that raises the residual (or gives NaN, e.g. a log of a
+            # negative J) is halved up to LINE_SEARCH_HALVINGS times; the last try is kept.
+            alpha = 1.0
+            for _ in range(self.LINE_SEARCH_HALVINGS if refactor else 0):
+                if np.isfinite(r) and r <= r_old:
+                    break
+                self._step_back(0.5 * alpha)
+                alpha *= 0.5
+                r = self._assemble_residual()
             tm["assembly"] = tm.get("assembly", 0.0) + time.perf_counter() - t0
             if not np.isfinite(r):
                 return NewtonOutcome(False, it, r, "nan")
+            if it >= self.STALL_IT and r > self.STALL_RATIO * r0:
+                return NewtonOutcome(False, it, r, "stalled")
             if r <= max(self.rtol * r0, self.atol):
                 return NewtonOutcome(True, it, r, "converged")
             if r > 1e6 * max(r0, self.atol):

@@ -78,7 +78,10 @@ def advance(mech, lam_from: float, lam_to: float, history: list[float], *, min_i
                     what, hint = "MUMPS factorisation/solve failed", ""
                 raise LinearSolverFailed(f"{what} at {where}{hint}", lam=lam)
             raise NewtonDiverged(f"Newton did not converge at {where} after {cut} cut-backs "
-                                 f"(last: {last_reason}, residual {out.residual:.3g}); try more "
-                                 "load steps, a finer mesh or a larger lm_ratio", lam=lam,
+                                 f"(last: {last_reason}, residual {out.residual:.3g}); the "
+                                 "state is near a limit point or the neck creases are too "
+                                 "coarse for this stretch: try a finer neck mesh "
+                                 "(mesh.neck_refinement), a lower lambda_max, or for soft_solid "
+                                 "a larger lm_ratio", lam=lam,
                                  reason=last_reason)
     return StepStats(lam=lam, newton_iterations=its, cutbacks=cut, substeps=sub)

@@ -136,8 +136,8 @@ def test_c8_same_numbers_on_one_and_all_ranks():
 #: C9 reference, measured on Debian 12 (DOLFINx 0.5.2, PETSc 3.18, MUMPS 5.5) on the gmsh-free
 #: zig-zag scene: Ω̂0, then (Ω̂, reaction, LM pressure) at λ = 1.15 and 1.3, dimensionless.
 C9_REFERENCE = {"omega0": 6.952601641897123,
-                1.15: (8.884776833178574, 3.091375668805162, -0.008637816383801468),
-                1.3: (11.057607881441621, 5.566948433130701, -0.013166528263129005)}
+                1.15: (8.88661604353742, 3.091375668806613, -0.008637816383401211),
+                1.3: (11.059988906006122, 5.566948433246834, -0.013166528264287412)}
 
 
 @pytest.mark.mpi
