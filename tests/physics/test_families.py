@@ -45,6 +45,12 @@ def test_linear_chains_below_pouillet():
                    "λ = 1.3 (h = 0.4 R) and the sequence is not monotone in k (0.674, 0.663, "
                    "0.663, 0.793); open question on the solver issue")
 def test_linear_chains_decrease_with_k():
+    """The issue's expectation. Measured at λ = 1.3, h = 0.4 R: k = 1.2, 1.5, 1.7, 1.9 give
+    0.674, 0.663, 0.663, 0.793. Refining only the k = 1.9 neck (neck_refinement 0.5, 0.25,
+    0.125: neck cells 0.2, 0.1, 0.05 R for a neck of radius 0.31 R) gives 0.793, 0.779, 0.839 —
+    above λ² − 1 = 0.69 at every level: the thin neck pinches as the droplets are pulled apart,
+    faster than the Pouillet thinning of a wire. Kept as a strict xfail so that a change that
+    makes it pass is noticed."""
     values = []
     for k in (1.2, 1.5, 1.7, 1.9):
         r = run_scene(spec({"family": "linear", "n": 2, "k": k}, lambda_max=1.3, steps=3, h=0.4))
