@@ -120,7 +120,8 @@ def table(results: dict[str, tuple]) -> str:
     widths = [max(len(r[i]) for r in [header, *body]) for i in range(len(header))]
     fmt = lambda row: "  ".join(c.ljust(w) if i == 0 else c.rjust(w)  # noqa: E731
                                 for i, (c, w) in enumerate(zip(row, widths)))
-    return "\n".join([fmt(header), fmt(["-" * w for w in widths]), *map(fmt, body)])
+    return "\n".join(ln.rstrip() for ln in [fmt(header), fmt(["-" * w for w in widths]),
+                                              *map(fmt, body)])
 
 
 def main(argv=None) -> int:

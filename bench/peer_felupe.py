@@ -325,7 +325,8 @@ def table(header, rows) -> str:
     widths = [max(len(str(r[i])) for r in [header, *rows]) for i in range(len(header))]
     fmt = lambda row: "  ".join(str(c).ljust(w) if i == 0 else str(c).rjust(w)  # noqa: E731
                                 for i, (c, w) in enumerate(zip(row, widths)))
-    return "\n".join([fmt(header), fmt(["-" * w for w in widths]), *map(fmt, rows)])
+    return "\n".join(ln.rstrip() for ln in [fmt(header), fmt(["-" * w for w in widths]),
+                                              *map(fmt, rows)])
 
 
 def case_rows(name, exact, cols: list[tuple[str, dict]]) -> tuple[str, list[str]]:
