@@ -5,7 +5,7 @@
 
 Scene (default): tetrahedral chain, k = 1.7, θ = 45°, n = 3 cells, λ_max = 1 (Ω0 only: the
 pipeline builds no mechanics), potential of degree 2, mesh h = 0.095 R at the liquid metal
-(h_far = 1 R; the scene's mirror plane z = 0 is used): about 0.56 M electrostatic dofs on the LM
+(h_far = 1 R; the scene's mirror plane z = 0 is used): about 0.54 M electrostatic dofs on the LM
 submesh (0.48 M at h = 0.1 R), solved by CG + BoomerAMG. This is the part of a run that is meant to scale; the mechanics' MUMPS LU of a
 Taylor–Hood system this size does not fit the budget of this machine (see RESULTS.md).
 
