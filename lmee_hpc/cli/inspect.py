@@ -84,8 +84,10 @@ def query(db: DbOpt = None, job: JobOpt = None,
           format: FormatOpt = "table",
           curves: Annotated[bool, typer.Option("--curves", help="curve points (lambda, dR, "
                                                "stress, …) instead of one row per run")] = False,
-          stats: Annotated[bool, typer.Option("--stats", help="mean, std, sem, 95 % interval and "
-                                              "count per parameter point (seeds pooled)")] = False,
+          stats: Annotated[bool, typer.Option(
+              "--stats", help="per parameter point (seeds pooled): percolation probability and "
+                              "mean, std, sem, 95 % interval and count of each column over the "
+                              "percolating runs; table: one line per quantity")] = False,
           limit: Annotated[int | None, typer.Option("--limit", min=1)] = None) -> None:
     """Results of runs, filtered in SQL by --job/--family/--state/--where."""
     from ..store import open_store
@@ -107,7 +109,7 @@ def query(db: DbOpt = None, job: JobOpt = None,
         if cols and not stats:
             fetch = cols
         elif stats:
-            fetch = ["params", "job_id", "job", "family", "state",
+            fetch = ["params", "job_id", "job", "family", "state", "percolates",
                      *(cols or q.STAT_COLUMNS_DEFAULT)]
         elif format == "table":
             fetch = q.DEFAULT_TABLE_COLUMNS
@@ -117,6 +119,11 @@ def query(db: DbOpt = None, job: JobOpt = None,
         store.dispose()
     if stats:
         srows = q.stats(rows, cols)
+        if format == "table":
+            emit(q.stats_long(srows, cols or q.STAT_COLUMNS_DEFAULT), None, "table",
+                 ["job", "family", "params", "quantity", "n", "mean", "std", "sem", "ci95_low",
+                  "ci95_high"])
+            return
         base = ["job", "family", "params"]
         stat_cols = [k for k in (srows[0] if srows else {}) if k not in base + ["job_id"]]
         emit(srows, None, format, base + stat_cols)

@@ -40,7 +40,8 @@ ROW_KEYS = (["run_id", "job_id", "job", "family", "params", "state", "attempts",
 DEFAULT_TABLE_COLUMNS = ["run_id", "job", "family", "params", "state", "gauge_factor", "gamma",
                          "dR_at_lambda_max", "error_estimate", "error_method", "wall_time_s"]
 
-STAT_COLUMNS_DEFAULT = ["gauge_factor", "dR_at_lambda_max", "omega0", "gamma_path", "tortuosity"]
+#: Quantities of ``lmee query --stats`` (issue 4: G, γ_path, τ and ΔΩ/Ω0 at λ_max, plus Ω0).
+STAT_COLUMNS_DEFAULT = ["gauge_factor", "gamma_path", "tortuosity", "dR_at_lambda_max", "omega0"]
 
 
 def _resolver(param_keys: set[str]):
@@ -210,30 +211,79 @@ def t975(dof: int) -> float:
     return 2.000 if dof <= 60 else (1.980 if dof <= 120 else 1.960)
 
 
+#: z of the two-sided 95 % normal interval (Wilson interval of the percolation probability).
+_Z95 = 1.959964
+
+
+def wilson95(k: int, n: int) -> tuple[float | None, float | None]:
+    """Wilson score 95 % interval of a binomial proportion k/n (None, None for n = 0).
+
+    Unlike p ± 1.96·√(p(1−p)/n) it stays inside [0, 1] and is not empty at k = 0 or k = n,
+    which matters for the few seeds of a small ensemble.
+    """
+    if n <= 0:
+        return None, None
+    p, z2 = k / n, _Z95 * _Z95
+    centre = (p + z2 / (2 * n)) / (1 + z2 / n)
+    half = _Z95 / (1 + z2 / n) * math.sqrt(p * (1 - p) / n + z2 / (4 * n * n))
+    return (0.0 if k == 0 else max(0.0, centre - half)), (1.0 if k == n else min(1.0, centre + half))
+
+
+def _percolates(row: dict[str, Any]) -> bool:
+    # NULL (deterministic families, or rows fetched without the column) counts as percolating:
+    # only a random sample can fail to percolate, and then it says so.
+    return row.get("percolates") is not False
+
+
 def stats(rows: list[dict[str, Any]], columns: list[str] | None = None,
           group_ignore: Iterable[str] = ("seed",)) -> list[dict[str, Any]]:
-    """Mean, sample std, standard error, 95 % interval and count per parameter point.
+    """Ensemble statistics per parameter point.
 
     A parameter point is a job, family and the run's params without ``seed`` (the ensemble
-    axis). Only DONE runs with a finite value count.
+    axis). Per point:
+
+    * ``runs``: rows of the point in any state; ``done``: DONE runs; ``percolating``: DONE runs
+      with ``percolates`` true (NULL counts as true);
+    * ``percolation_probability`` = percolating / done, with its Wilson 95 % interval
+      ``percolation_ci95_low`` / ``_high`` (:func:`wilson95`). Runs not DONE (queued, failed, …)
+      are in neither count, so an unfinished ensemble does not bias it;
+    * for every column c, over the percolating DONE runs with a finite value (n of them):
+      ``c_mean``, ``c_std`` (sample, n − 1), ``c_sem`` = std/√n, the 95 % interval of the mean
+      ``c_ci95_low`` / ``_high`` = mean ∓ t₀.₉₇₅(n − 1)·sem (Student t: seeds are few), and
+      ``c_count`` = n. std, sem and the interval need n ≥ 2 (None otherwise).
+
+    A non-percolating sample therefore counts in the denominator of the percolation probability
+    but not in the statistics of G, ΔΩ/Ω0, γ_path or τ, which do not exist for it (Ω = ∞).
     """
     columns = columns or STAT_COLUMNS_DEFAULT
     ignore = set(group_ignore)
     groups: dict[str, dict[str, Any]] = {}
     for r in rows:
-        if r["state"] != "DONE":
-            continue
-        point = {k: v for k, v in (r["params"] or {}).items() if k not in ignore}
+        point = {k: v for k, v in (r.get("params") or {}).items() if k not in ignore}
         key = json.dumps([r["job_id"], r["family"], point], sort_keys=True, default=str)
         g = groups.setdefault(key, {"job": r["job"], "job_id": r["job_id"], "family": r["family"],
-                                    "params": point, "values": {c: [] for c in columns}})
+                                    "params": point, "runs": 0, "done": 0, "percolating": 0,
+                                    "values": {c: [] for c in columns}})
+        g["runs"] += 1
+        if r["state"] != "DONE":
+            continue
+        g["done"] += 1
+        if not _percolates(r):
+            continue
+        g["percolating"] += 1
         for c in columns:
             v = r.get(c)
             if isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v):
                 g["values"][c].append(float(v))
     out = []
     for g in groups.values():
-        row = {"job": g["job"], "job_id": g["job_id"], "family": g["family"], "params": g["params"]}
+        if not g["done"]:
+            continue
+        lo, hi = wilson95(g["percolating"], g["done"])
+        row = {"job": g["job"], "job_id": g["job_id"], "family": g["family"], "params": g["params"],
+               "runs": g["runs"], "done": g["done"], "percolating": g["percolating"],
+               "percolation_probability": g["percolating"] / g["done"],
+               "percolation_ci95_low": lo, "percolation_ci95_high": hi}
         for c, vals in g["values"].items():
             n = len(vals)
             mean = sum(vals) / n if n else None
@@ -248,9 +298,28 @@ def stats(rows: list[dict[str, Any]], columns: list[str] | None = None,
     return out
 
 
+def stats_long(points: list[dict[str, Any]], columns: list[str]) -> list[dict[str, Any]]:
+    """:func:`stats` rows as one row per (parameter point, quantity), for a readable table:
+    job, family, params, quantity, n, mean, std, sem, ci95_low, ci95_high; the point's
+    percolation probability is the quantity ``percolation`` (n = DONE runs, mean = p, the
+    interval Wilson's)."""
+    out = []
+    for p in points:
+        base = {"job": p["job"], "family": p["family"], "params": p["params"]}
+        out.append({**base, "quantity": "percolation", "n": p["done"],
+                    "mean": p["percolation_probability"], "std": None, "sem": None,
+                    "ci95_low": p["percolation_ci95_low"],
+                    "ci95_high": p["percolation_ci95_high"]})
+        for c in columns:
+            out.append({**base, "quantity": c, "n": p[f"{c}_count"], "mean": p[f"{c}_mean"],
+                        "std": p[f"{c}_std"], "sem": p[f"{c}_sem"],
+                        "ci95_low": p[f"{c}_ci95_low"], "ci95_high": p[f"{c}_ci95_high"]})
+    return out
+
+
 def known_columns() -> list[str]:
     return ROW_KEYS
 
 
 __all__ = ["ROW_KEYS", "RESULT_COLUMNS", "RUN_COLUMNS", "curve_rows", "query_rows", "stats",
-           "t975", "WhereError", "Float", "String"]
+           "stats_long", "t975", "wilson95", "WhereError", "Float", "String"]
