@@ -4,9 +4,11 @@ The only module of the package that imports gmsh. The model is built in units of
 absolute tolerances are ~1e-7, so metres at the micro-scale would break it); the physics works in
 these units too and scales results afterwards.
 
-Route: spheres of each connected cluster are fused (in batches for large clusters), clipped to the
-box (intersection), then the box is fragmented by the clipped liquid metal so the two phases share
-the interface. After every boolean the volumes are checked:
+Route: spheres of each connected cluster are fused (:mod:`.lm`: spheres oriented away from OCC's
+pole/seam trouble, fused in spatially compact batches, each fuse checked against the analytic
+union volume of its droplets and retried if it fails), clipped to the box (intersection), then
+the box is fragmented by the clipped liquid metal so the two phases share the interface. After
+the booleans the volumes are checked:
 
 * the fragments' volumes add up to the box volume;
 * the liquid-metal volume equals the analytic volume of the clipped union of spheres;
@@ -29,13 +31,13 @@ from ..errors import MeshFailed
 from ..geometry.scene import Scene
 from ..spec.scene import MeshOptions
 from . import tags as T
+from .lm import CLEARANCE_OK, SEAM_OK, fuse_cluster, sphere_frames
 
 #: relative tolerance of the CAD volume checks (OCC's mass properties are accurate to ~1e-9).
 CAD_VOLUME_RTOL = 1e-6
 #: allowed relative deficit of the meshed LM volume: a polyhedral sphere with edge h loses about
 #: h²/6 of its volume (chord sag); 1.0·h² leaves room for coarse necks without hiding a lost piece.
 MESH_VOLUME_FACTOR = 1.0
-_BATCH = 24
 
 
 @dataclass
@@ -52,6 +54,10 @@ class MeshedScene:
         volumes: CAD and mesh volumes of both phases (reduced model).
         gmsh_version: version string of the gmsh library used.
         seconds: wall time of CAD + meshing on the meshing rank.
+        stages: seconds per meshing stage on the meshing rank (``fuse``, ``clip_fragment``,
+            ``checks``, ``generate``) and ``distribute`` (gmsh model → distributed DOLFINx mesh).
+        info: ``rotated_spheres`` (spheres turned away from gmsh's default orientation),
+            ``fuse_retries`` (fuses redone part by part), ``lm_volumes``, ``mesh_nodes``.
     """
 
     mesh: object
@@ -64,6 +70,8 @@ class MeshedScene:
     volumes: dict[str, float] = field(default_factory=dict)
     gmsh_version: str = ""
     seconds: float = 0.0
+    stages: dict = field(default_factory=dict)
+    info: dict = field(default_factory=dict)
 
     @property
     def symmetry_factor(self) -> int:
@@ -93,22 +101,6 @@ def _analytic_lm_volume(scene: Scene, lo, hi, cluster: list[int] | None = None) 
     from ..geometry.volume import union_volume
     idx = slice(None) if cluster is None else cluster
     return float(union_volume(scene.centres[idx], scene.radii[idx], lo, hi))
-
-
-def _fuse(occ, tags: list[int]) -> list[tuple[int, int]]:
-    """Fuse volumes in batches; returns the resulting dim-tags."""
-    parts = [[(3, t)] for t in tags]
-    while len(parts) > 1:
-        merged = []
-        for i in range(0, len(parts), _BATCH):
-            group = [dt for p in parts[i:i + _BATCH] for dt in p]
-            if len(group) == 1 or len(parts[i:i + _BATCH]) == 1:
-                merged.append(group)
-                continue
-            out, _ = occ.fuse(group[:1], group[1:])
-            merged.append(out)
-        parts = merged
-    return parts[0]
 
 
 def _mesh_sizes(gmsh, scene: Scene, opts: MeshOptions, interface_surfaces: list[int]):
@@ -156,11 +148,11 @@ def _mesh_sizes(gmsh, scene: Scene, opts: MeshOptions, interface_surfaces: list[
         gmsh.option.setNumber(name, 0)
 
 
-def _build_model(gmsh, scene: Scene, opts: MeshOptions, lo, hi) -> tuple[dict, list[int]]:
+def _build_model(gmsh, scene: Scene, opts: MeshOptions, lo, hi, stages: dict, info: dict
+                 ) -> tuple[dict, list[int]]:
     """Build and mesh the CAD model on this rank; returns (volumes, LM cluster tags)."""
     occ = gmsh.model.occ
-    box = occ.addBox(*lo, *(hi - lo))
-    clipper = occ.addBox(*lo, *(hi - lo))
+    t0 = time.perf_counter()
     clusters = _clusters(scene)
     lm_inputs: list[tuple[int, int]] = []
     if scene.cylinder_radius is not None:
@@ -169,15 +161,26 @@ def _build_model(gmsh, scene: Scene, opts: MeshOptions, lo, hi) -> tuple[dict, l
         lm_inputs = [(3, cyl)]
         expected_clusters = [None]
     else:
+        frames = sphere_frames(scene.centres, scene.radii, scene.links, lo, hi,
+                               seam_ok=CLEARANCE_OK if scene.family == "random" else SEAM_OK)
+        info["rotated_spheres"] = frames.rotated
+        info["fuse_retries"] = 0
         for members in clusters:
-            spheres = [occ.addSphere(*scene.centres[i], scene.radii[i]) for i in members]
-            lm_inputs += _fuse(occ, spheres)
+            dimtags, retries = fuse_cluster(occ, scene.centres, scene.radii, members, frames)
+            lm_inputs += dimtags
+            info["fuse_retries"] += retries
         expected_clusters = clusters
     if not lm_inputs:
         raise MeshFailed("scene has no liquid metal")
+    t1 = time.perf_counter()
+    stages["fuse"] = t1 - t0
+    box = occ.addBox(*lo, *(hi - lo))
+    clipper = occ.addBox(*lo, *(hi - lo))
     clipped, _ = occ.intersect(lm_inputs, [(3, clipper)])
     out, out_map = occ.fragment([(3, box)], clipped)
     occ.synchronize()
+    t2 = time.perf_counter()
+    stages["clip_fragment"] = t2 - t1
     lm_vols = sorted({t for m in out_map[1:] for (d, t) in m if d == 3})
     el_vols = sorted({t for (d, t) in out_map[0] if d == 3} - set(lm_vols))
 
@@ -231,7 +234,10 @@ def _build_model(gmsh, scene: Scene, opts: MeshOptions, lo, hi) -> tuple[dict, l
     for tag, surfs in groups.items():
         gmsh.model.addPhysicalGroup(2, surfs, tag)
 
+    info["lm_volumes"] = len(lm_vols)
     _mesh_sizes(gmsh, scene, opts, interface)
+    t3 = time.perf_counter()
+    stages["checks"] = t3 - t2
     gmsh.option.setNumber("Mesh.Algorithm", 6)
     gmsh.option.setNumber("Mesh.Algorithm3D", 1)
     gmsh.option.setNumber("Mesh.ElementOrder", opts.order)
@@ -240,6 +246,8 @@ def _build_model(gmsh, scene: Scene, opts: MeshOptions, lo, hi) -> tuple[dict, l
         gmsh.model.mesh.generate(3)
     except Exception as exc:  # gmsh raises a bare Exception with its log line
         raise MeshFailed(f"gmsh could not mesh the scene: {exc}", check="generate") from exc
+    stages["generate"] = time.perf_counter() - t3
+    info["mesh_nodes"] = int(len(gmsh.model.mesh.getNodes()[0]))
     vols = {"box": box_vol, "lm_cad": v_lm_cad, "lm_exact": v_lm_exact,
             "elastomer_cad": sum(mass[t] for t in el_vols)}
     return vols, [T.LM_BASE + c for c in range(len(lm_vols))]
@@ -266,7 +274,7 @@ def build_mesh(scene: Scene, opts: MeshOptions, comm: MPI.Comm = MPI.COMM_WORLD)
             lo[axis] = 0.0
     t0 = time.perf_counter()
     err = None
-    vols, lm_tags = {}, []
+    vols, lm_tags, stages, info = {}, [], {}, {}
     # gmsh installs a SIGINT handler unless told not to; workers own their signals.
     kwargs = {"interruptible": False} if _gmsh_accepts_interruptible(gmsh) else {}
     gmsh.initialize(**kwargs)
@@ -275,7 +283,7 @@ def build_mesh(scene: Scene, opts: MeshOptions, comm: MPI.Comm = MPI.COMM_WORLD)
     try:
         if comm.rank == 0:
             try:
-                vols, lm_tags = _build_model(gmsh, scene, opts, lo, hi)
+                vols, lm_tags = _build_model(gmsh, scene, opts, lo, hi, stages, info)
             except MeshFailed as exc:
                 err = exc
             except Exception as exc:  # OCC boolean failures surface as generic exceptions
@@ -283,14 +291,16 @@ def build_mesh(scene: Scene, opts: MeshOptions, comm: MPI.Comm = MPI.COMM_WORLD)
         err = comm.bcast(err, root=0)
         if err is not None:
             raise err
-        vols, lm_tags = comm.bcast((vols, lm_tags), root=0)
+        vols, lm_tags, stages, info = comm.bcast((vols, lm_tags, stages, info), root=0)
+        t1 = time.perf_counter()
         mesh, cell_tags, facet_tags = compat.model_to_mesh(gmsh.model, comm, 0, gdim=3)
+        stages["distribute"] = comm.bcast(time.perf_counter() - t1, root=0)
     finally:
         gmsh.finalize()
     seconds = comm.bcast(time.perf_counter() - t0, root=0)
     ms = MeshedScene(mesh=mesh, cell_tags=cell_tags, facet_tags=facet_tags, mirror=mirror,
                      lm_clusters=tuple(lm_tags), box_lo=lo, box_hi=hi, volumes=vols,
-                     gmsh_version=gmsh.__version__, seconds=seconds)
+                     gmsh_version=gmsh.__version__, seconds=seconds, stages=stages, info=info)
     check_mesh_volumes(ms, opts)
     return ms
 

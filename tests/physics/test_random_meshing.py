@@ -1,0 +1,117 @@
+"""Meshing random clusters: oriented spheres, checked batch fuses, the full mesher on a cluster.
+
+The ≥ 200-droplet case is in ``bench/random_scale.py --mesh-only`` (about 2 minutes); here the
+pieces that made it work, and one random scene of 58 droplets through every check of the mesher.
+"""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+import textwrap
+
+import numpy as np
+import pytest
+from mpi4py import MPI
+
+#: Five droplets of the 225-droplet backbone of L = 14 R, φ = 0.35, seed 0 (droplets 175, 109,
+#: 148, 216, 11) whose OCC fuse never returned with gmsh's default sphere orientation.
+HANGING = np.array([[7.153446704900303, -0.034020419128156565, -3.076063345404728],
+                    [5.244497604288007, -0.32155234333717386, -3.401660391878106],
+                    [6.711259750012369, 0.5889592689212066, -2.479100917196598],
+                    [5.254561576815615, 0.17020017468693416, -3.186286803304316],
+                    [5.009132753926983, 0.8583579687571312, -2.1375673070886942]])
+
+
+def _fuse_volume(centres, radii) -> tuple[float, int]:
+    import gmsh
+
+    from lmee_hpc.geometry.graph import overlap_links
+    from lmee_hpc.mesh.lm import fuse_cluster, sphere_frames
+
+    frames = sphere_frames(centres, radii, overlap_links(centres, radii), centres.min(0) - 5,
+                           centres.max(0) + 5)
+    gmsh.initialize()
+    gmsh.option.setNumber("General.Terminal", 0)
+    try:
+        occ = gmsh.model.occ
+        out, _ = fuse_cluster(occ, centres, radii, list(range(len(radii))), frames)
+        return sum(occ.getMass(*dt) for dt in out), len(out)
+    finally:
+        gmsh.finalize()
+
+
+def test_fuse_that_hung_with_default_orientation_returns_exact():
+    """In a subprocess with a time limit, so a regression fails instead of hanging the suite."""
+    code = textwrap.dedent(f"""
+        import numpy as np, sys
+        sys.path.insert(0, {str(__import__('pathlib').Path(__file__).parent)!r})
+        from test_random_meshing import HANGING, _fuse_volume
+        from lmee_hpc.geometry.volume import union_volume
+        v, n = _fuse_volume(HANGING, np.ones(5))
+        exact = union_volume(HANGING, np.ones(5), HANGING.min(0) - 2, HANGING.max(0) + 2)
+        print(n, abs(v - exact) / exact)
+    """)
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, r.stderr
+    n, rel = r.stdout.split()
+    assert int(n) == 1 and float(rel) < 1e-6
+
+
+def test_sphere_frames_rotate_only_where_needed():
+    from lmee_hpc.geometry import build_scene
+    from lmee_hpc.mesh.lm import CLEARANCE_OK, sphere_frames
+    from lmee_hpc.spec import SceneSpec
+
+    # A straight chain centred on mirror planes keeps gmsh's default orientation everywhere
+    # (planes through a centre are left out), so its meshes are what they were.
+    s = build_scene(SceneSpec.model_validate({"geometry": {"family": "linear"}}).geometry)
+    lo, hi = np.array(s.box_lo), np.array(s.box_hi)
+    lo[1:] = 0.0
+    f = sphere_frames(s.centres, s.radii, s.links, lo, hi)
+    assert f.rotated == 0
+    # The droplet at index 3 of HANGING (216 of the big cluster) had clearance 0.14 rad.
+    from lmee_hpc.geometry.graph import overlap_links
+
+    f = sphere_frames(HANGING, np.ones(5), overlap_links(HANGING, np.ones(5)), HANGING.min(0) - 5,
+                      HANGING.max(0) + 5)
+    assert f.clearance[3] >= CLEARANCE_OK
+    for cands in f.frames:
+        for e, s_ in cands:
+            assert abs(np.linalg.norm(e) - 1) < 1e-12 and abs(e @ s_) < 1e-12
+
+
+def test_fuse_with_a_separate_droplet_in_the_batch_counts_it_once():
+    """gmsh 4.8 returns a solid the fuse leaves unchanged twice; the fuser keeps one."""
+    from lmee_hpc.geometry.volume import union_volume
+
+    c = np.array([[0.0, 0, 0], [1.5, 0, 0], [5.0, 0, 0], [6.2, 0.3, 0]])
+    r = np.ones(4)
+    v, n = _fuse_volume(c, r)
+    assert n == 2
+    assert v == pytest.approx(union_volume(c, r, c.min(0) - 2, c.max(0) + 2), rel=1e-8)
+
+
+@pytest.mark.slow
+@pytest.mark.mpi
+def test_random_cluster_meshes_with_every_check():
+    """L = 9 R, φ = 0.35, seed 0: 58 backbone droplets in 2 clusters of 30 and 28. build_mesh
+    raises on any failed check (CAD fragments fill the box; LM CAD volume = analytic union to
+    1e-5; one LM volume per cluster; meshed volumes fill the box; meshed LM within h² of the
+    union); here the figures are checked once more."""
+    from lmee_hpc.geometry import build_scene
+    from lmee_hpc.mesh import build_mesh
+    from lmee_hpc.mesh.build import _clusters
+    from lmee_hpc.spec.random import RandomGeometry
+    from lmee_hpc.spec.scene import MeshOptions
+
+    scene = build_scene(RandomGeometry(Lx=9, Ly=9, Lz=9, phi=0.35, seed=0, margin=1.0))
+    assert scene.n_droplets == 58
+    opts = MeshOptions(h=0.6, h_far=1.5)
+    ms = build_mesh(scene, opts, MPI.COMM_WORLD)
+    v = ms.volumes
+    assert abs(v["lm_cad"] - v["lm_exact"]) <= 1e-7 * v["lm_exact"]
+    assert len(ms.lm_clusters) == len(_clusters(scene)) == 2
+    assert v["lm_mesh_rel_error"] <= opts.h ** 2
+    assert ms.info["fuse_retries"] == 0 and ms.info["rotated_spheres"] > 0
+    assert set(ms.stages) >= {"fuse", "clip_fragment", "generate", "distribute"}
