@@ -204,7 +204,9 @@ def _near_tangent(c, r, length, layout: Layout, geometry, intended):
     first droplet on x = 0 and its last on x = L. Custom droplets are always free and the box
     is re-fitted to them.
     """
-    kw = dict(exempt=set(intended), rigid=layout.links, parameter="a_min")
+    # Families with intended links keep their path: unlinked pairs are moved apart.
+    kw = dict(exempt=set(intended), rigid=layout.links, parameter="a_min",
+              prefer_apart=bool(intended))
     a_min, g_min = geometry.a_min, geometry.g_min
     if layout.ends is not None:
         pinned = (np.abs(c[:, 0]) <= MIRROR_TOL) | (np.abs(c[:, 0] - length) <= MIRROR_TOL)

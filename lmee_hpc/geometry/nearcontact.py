@@ -20,7 +20,13 @@ random scenes have no intended links, so every pair is subject to the rule.
 
 Resolution: each violating pair is moved by the smaller of the two moves that cure it, apart to
 gap = g_min (d → rᵢ + rⱼ + g_min) or together to neck = a_min (d → d_a); a move is only offered
-when its limit is positive (g_min > 0, a_min > 0). Both droplets move by half the change, in
+when its limit is positive (g_min > 0, a_min > 0). In a family that defines its path by intended
+links (every deterministic family but custom) an unlinked pair is always moved *apart* when
+g_min > 0 (``prefer_apart``): joining it would add a short circuit the family does not have,
+change its path and γ, and leave a neck of radius a_min between droplets that the load pulls
+apart or shears (the horseshoe k₁ = k₂ = 1.7, θ₁ = 90°, θ₂ = 80° has such a pair at 1.995 R;
+joined to a 0.1 R neck, Newton inverted the neck cells in the first load step; moved apart to
+2.1 R it runs). Both droplets move by half the change, in
 opposite directions along their centre line; a droplet whose centre lies on an end face keeps its
 x coordinate (its partner takes the whole x change), so paths still start and end on the faces
 (if that cannot settle, the scene builder runs the rule again with all droplets free and
@@ -75,7 +81,7 @@ def _covered(points: np.ndarray, owner: np.ndarray, centres, radii, tree, rmax) 
 
 
 def find_near_contacts(centres: np.ndarray, radii: np.ndarray, a_min: float, g_min: float,
-                       exempt: set[tuple[int, int]] | None = None
+                       exempt: set[tuple[int, int]] | None = None, prefer_apart: bool = False
                        ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Violating near-tangent pairs (module docstring).
 
@@ -84,6 +90,8 @@ def find_near_contacts(centres: np.ndarray, radii: np.ndarray, a_min: float, g_m
         radii: (n,) radii, in R.
         a_min, g_min: smallest neck radius and gap between unlinked droplets, in R.
         exempt: intended links (i < j) the rule does not apply to.
+        prefer_apart: cure every violation by moving apart (to gap g_min) when g_min > 0,
+            whichever move is smaller (families with intended links, module docstring).
 
     Returns:
         ``(pairs, d, target)``: (m, 2) violating pairs, their distances and the distance each
@@ -139,7 +147,7 @@ def find_near_contacts(centres: np.ndarray, radii: np.ndarray, a_min: float, g_m
         exposed[ni] = ~cov.reshape(len(ni), _CIRCLE_SAMPLES).all(axis=1)
     # Target: the nearer cure that is on offer.
     move_apart = np.where(g_min > 0, upper - d, np.inf)
-    move_together = np.where(a_min > 0, d - d_a, np.inf)
+    move_together = np.where(a_min > 0 and not (prefer_apart and g_min > 0), d - d_a, np.inf)
     # Aim a hair past the limit so the settled distance satisfies it despite round-off.
     target = np.where(move_apart <= move_together, upper + 2 * TOL, d_a - 2 * TOL)
     return pairs[exposed], d[exposed], target[exposed]
@@ -148,7 +156,8 @@ def find_near_contacts(centres: np.ndarray, radii: np.ndarray, a_min: float, g_m
 def resolve_near_contacts(centres: np.ndarray, radii: np.ndarray, a_min: float, g_min: float,
                           exempt: set[tuple[int, int]] | None = None,
                           pinned_x: np.ndarray | None = None, rigid: np.ndarray | None = None,
-                          max_sweeps: int = 500, parameter: str = "a_min"
+                          max_sweeps: int = 500, parameter: str = "a_min",
+                          prefer_apart: bool = False
                           ) -> tuple[np.ndarray, tuple[AdjustedPair, ...]]:
     """Apply the near-tangent rule until no violation is left.
 
@@ -164,6 +173,7 @@ def resolve_near_contacts(centres: np.ndarray, radii: np.ndarray, a_min: float, 
             so the rule never breaks a family link nor thins a neck the user chose).
         max_sweeps: bound on the number of Jacobi sweeps.
         parameter: spec field named when the rule does not converge.
+        prefer_apart: see :func:`find_near_contacts`.
 
     Returns:
         ``(new_centres, adjusted)``: the moved centres and one :class:`AdjustedPair` per pair
@@ -184,7 +194,7 @@ def resolve_near_contacts(centres: np.ndarray, radii: np.ndarray, a_min: float, 
         r0 = np.maximum(r0, neck_distance(radii[rp[:, 0]], radii[rp[:, 1]], a_min))
     first: dict[tuple[int, int], tuple[float, str]] = {}
     for _ in range(max_sweeps):
-        pairs, d, target = find_near_contacts(c, radii, a_min, g_min, exempt)
+        pairs, d, target = find_near_contacts(c, radii, a_min, g_min, exempt, prefer_apart)
         dl = np.linalg.norm(c[rp[:, 1]] - c[rp[:, 0]], axis=1)
         off = dl - r0 > LINK_TOL
         if not len(pairs) and not off.any():
@@ -213,7 +223,7 @@ def resolve_near_contacts(centres: np.ndarray, radii: np.ndarray, a_min: float, 
         count = np.bincount(pairs.ravel(), minlength=len(c))
         c += delta / np.maximum(count, 1)[:, None]
     else:
-        pairs, _, _ = find_near_contacts(c, radii, a_min, g_min, exempt)
+        pairs, _, _ = find_near_contacts(c, radii, a_min, g_min, exempt, prefer_apart)
         dl = np.linalg.norm(c[rp[:, 1]] - c[rp[:, 0]], axis=1)
         if len(pairs) or np.any(dl - r0 > LINK_TOL):
             i, j = pairs[0] if len(pairs) else rp[np.argmax(dl - r0)]

@@ -101,13 +101,23 @@ def test_horseshoe_near_tangent_pairs_adjusted_and_listed():
     for a in s.adjusted:
         assert a.reason == "neck below a_min"
         assert a.distance_before == pytest.approx(1.99537, abs=1e-5)
-        # Moving together to a = a_min costs 0.005R, apart to gap g_min 0.1R: together wins.
-        assert a.distance_after == pytest.approx(2 * math.sqrt(1 - 0.1 ** 2), abs=1e-6)
-        assert (a.i, a.j) in {tuple(p) for p in s.links.tolist()}
-        d = np.linalg.norm(s.centres[a.i] - s.centres[a.j])
-        assert neck_radius(d, 1, 1) == pytest.approx(0.1, abs=1e-6)
+        # The horseshoe links its path on purpose, so the unlinked pair is moved apart to gap
+        # g_min (0.105R) although joining it to a neck a_min would be the smaller move (0.005R).
+        assert a.distance_after == pytest.approx(2.0 + 0.1, abs=1e-6)
+        assert (a.i, a.j) not in {tuple(p) for p in s.links.tolist()}
+    # No short circuit between the arms: the links are the family's, every droplet conducts.
+    assert len(s.links) == len(family_layout(g).links)
+    assert s.path is not None and len(s.path.backbone) == len(s.centres)
     # The end droplets stay centred on the faces.
     assert s.centres[0, 0] == 0.0 and s.centres[-1, 0] == pytest.approx(s.length, abs=1e-12)
+
+
+def test_unlinked_pairs_of_custom_scenes_take_the_smaller_move():
+    """Custom scenes have no intended links: a 0.07R neck is joined to a_min, not separated."""
+    d = 2 * math.sqrt(1 - 0.07 ** 2)
+    s = build_scene(CustomGeometry(centres=[[0, 0, 0], [1.6, 0, 0], [1.6 + d, 0, 0]]))
+    (a,) = s.adjusted
+    assert a.distance_after == pytest.approx(2 * math.sqrt(1 - 0.1 ** 2), abs=1e-6)
 
 
 def test_thin_intended_necks_are_not_adjusted():
@@ -190,8 +200,9 @@ def test_rule_settles_without_thinning_family_necks(geometry):
     assert s.centres[lay.ends[1], 0] == pytest.approx(s.length, abs=1e-12)
 
 
-def test_horseshoe_links_are_intended_plus_adjusted():
+def test_horseshoe_links_are_the_intended_ones():
     g = HorseshoeGeometry(k1=1.7, k2=1.7, theta1=90.0, theta2=80.0, periods=1)
     s = build_scene(g)
     intended = {tuple(map(int, p)) for p in family_layout(g).links}
-    assert {tuple(p) for p in s.links.tolist()} == intended | {(a.i, a.j) for a in s.adjusted}
+    # The adjusted pairs were moved apart, so the scene's links are the intended ones only.
+    assert s.adjusted and {tuple(p) for p in s.links.tolist()} == intended

@@ -24,6 +24,23 @@ PINNED = {
 }
 
 
+#: The horseshoe (k₁ = k₂ = 1.7, θ₁ = 90°, θ₂ = 80°, its unlinked 1.995 R pairs moved apart to
+#: 2.1 R by the near-tangent rule), pinned the same way but to λ = 1.1 in one step: its second
+#: step to 1.2 needs two cut-backs and ~40 Newton iterations (~5 min at h = 0.6 R).
+HORSESHOE = ({"family": "horseshoe", "k1": 1.7, "k2": 1.7, "theta1": 90.0, "theta2": 80.0},
+             4.693794, [0.061655])
+
+
+@pytest.mark.slow
+def test_horseshoe_end_to_end_pinned():
+    geometry, omega0, dR = HORSESHOE
+    r = run_scene(spec(geometry, lambda_max=1.1, steps=1))
+    assert r.omega0_dimless == pytest.approx(omega0, rel=0.05)
+    assert [s.dR for s in r.steps] == pytest.approx(dR, rel=0.05)
+    assert len(r.adjusted_pairs) == 2 and r.gamma_path is not None
+    assert r.checks["min_det_f"] > 0 and r.checks["max_lm_volume_change"] < 1e-6
+
+
 @pytest.mark.parametrize("name", sorted(PINNED))
 def test_family_end_to_end_pinned(name):
     geometry, omega0, dR = PINNED[name]
