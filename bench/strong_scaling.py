@@ -71,11 +71,8 @@ def child(args) -> int:
 
 
 def load() -> str:
-    try:
-        with open("/proc/loadavg") as f:
-            return " ".join(f.read().split()[:3])
-    except OSError:
-        return "?"
+    """The 1-, 5- and 15-minute load averages (the machine may be shared)."""
+    return " ".join(f"{v:.2f}" for v in os.getloadavg())
 
 
 def launch(args, ranks: int, h: float | None = None) -> dict:

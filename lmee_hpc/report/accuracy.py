@@ -256,7 +256,7 @@ def accuracy_report(store, jobs: Iterable[str], out_dir: str | Path,
         (files written, the text table); no files when there is no finished study.
     """
     from ..store.query import query_rows
-    from ._plot import pyplot, write_csv
+    from ._plot import pyplot, save, write_csv
 
     out = Path(out_dir)
     rows = query_rows(store, jobs=list(jobs), families=list(families), states=["DONE"])
@@ -341,8 +341,5 @@ def accuracy_report(store, jobs: Iterable[str], out_dir: str | Path,
     ax.grid(alpha=0.3, which="both")
     if curves:
         ax.legend(fontsize=7)
-    fig.tight_layout()
-    fig.savefig(out / "accuracy.png")
-    plt.close(fig)
-    files.append(out / "accuracy.png")
+    files.append(save(fig, out / "accuracy.png"))
     return files, text

@@ -11,7 +11,7 @@ from ..store.engine import Store
 from ..store.models import Job
 from ..store.query import curve_rows
 from ..store.queue import resolve_jobs
-from ._plot import label, pyplot, slug, write_csv
+from ._plot import label, pyplot, save, slug, write_csv
 
 
 def curves_report(store: Store, jobs: Iterable[str], out_dir: str | Path,
@@ -73,8 +73,5 @@ def curves_report(store: Store, jobs: Iterable[str], out_dir: str | Path,
         ax.set_title(f"{name}: resistance change")
         ax.grid(alpha=0.3)
         ax.legend(fontsize=7)
-        fig.tight_layout()
-        fig.savefig(out / f"{stem}.png")
-        plt.close(fig)
-        written += [out / f"{stem}.png", out / f"{stem}.csv"]
+        written += [save(fig, out / f"{stem}.png"), out / f"{stem}.csv"]
     return written

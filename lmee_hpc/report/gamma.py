@@ -19,7 +19,7 @@ from typing import Any, Iterable
 
 from ..store.engine import Store
 from ..store.query import query_rows, stats
-from ._plot import pyplot, write_csv
+from ._plot import pyplot, save, write_csv
 
 #: Quantities pooled per point: (row key, short name in the CSV / text table).
 QUANTITIES = (("gauge_factor", "G"), ("gamma_x", "gamma"), ("gamma_path", "gamma_path"),
@@ -143,10 +143,7 @@ def _plot_gamma(points: list[dict[str, Any]], path: Path) -> Path:
     ax.set_title("mean ± 95 % interval of the mean over seeds", fontsize=9)
     ax.grid(alpha=0.3)
     ax.legend(fontsize=7)
-    fig.tight_layout()
-    fig.savefig(path)
-    plt.close(fig)
-    return path
+    return save(fig, path)
 
 
 def _plot_percolation(points: list[dict[str, Any]], path: Path) -> Path | None:
@@ -172,7 +169,4 @@ def _plot_percolation(points: list[dict[str, Any]], path: Path) -> Path | None:
     ax.set_title("Wilson 95 % intervals", fontsize=9)
     ax.grid(alpha=0.3)
     ax.legend(fontsize=7)
-    fig.tight_layout()
-    fig.savefig(path)
-    plt.close(fig)
-    return path
+    return save(fig, path)
