@@ -1,7 +1,8 @@
 """Every difference between the DOLFINx releases we support (0.5.2 on Debian 12, 0.9.0 on Debian 13).
 
 Nothing outside this module tests versions. See ../shared/DOLFINX_COMPAT.md for the table this
-follows. All functions are thin: they pick the call that exists and do nothing else.
+follows. All functions are thin: they pick the call that exists and do nothing else, except where
+a release's call does not scale (the 0.5 submesh).
 """
 
 from __future__ import annotations
@@ -10,6 +11,7 @@ import numpy as np
 
 import dolfinx
 from dolfinx import fem
+from mpi4py import MPI
 from petsc4py import PETSc
 
 DOLFINX_VERSION: tuple[int, ...] = tuple(int(p) for p in dolfinx.__version__.split(".")[:2])
@@ -103,10 +105,118 @@ def versions() -> dict[str, str]:
 
 
 def create_submesh(mesh, dim: int, entities: np.ndarray):
-    """Submesh of the given local entities → (submesh, parent index of each submesh entity)."""
+    """Submesh of the given local cells → (submesh, parent index of each submesh cell).
+
+    Each submesh cell keeps its parent's vertex order, so cell-local dofs of equal elements
+    correspond one to one. From 0.6 on this is ``dolfinx.mesh.create_submesh``. In 0.5 that
+    function is quadratic in the submesh size (fixed upstream in FEniCS/dolfinx#2411: 12.8 s
+    for 282 k cells here, > 20 min for the 1 M-cell liquid metal of a random cluster), so there
+    the submesh is built with ``create_mesh`` from the owned cells instead (linear, 0.6 s for
+    282 k cells): :func:`_submesh_from_cells`.
+    """
+    entities = np.asarray(entities, dtype=np.int32)
+    if DOLFINX_VERSION < (0, 6) and dim == mesh.topology.dim:
+        return _submesh_from_cells(mesh, entities)
     from dolfinx.mesh import create_submesh as _create
-    out = _create(mesh, dim, np.asarray(entities, dtype=np.int32))
+    out = _create(mesh, dim, entities)
     return out[0], np.asarray(out[1], dtype=np.int32)
+
+
+def _submesh_from_cells(mesh, cells: np.ndarray):
+    """Affine-simplex submesh of the owned ``cells`` through ``create_mesh`` (0.5 only).
+
+    Every rank passes its owned cells (as global vertex numbers, in the parent's vertex order)
+    and its owned vertices' coordinates. The partitioner keeps each cell on the rank that passed
+    it, so the parent of every submesh cell is local, and names as ghost destinations the ranks
+    owning a selected facet neighbour: 0.5's ``create_mesh`` finds the vertices shared between
+    ranks through those ghosts (without them every rank would get its own copy of its boundary
+    vertices). The ghosts are then dropped (``GhostMode.none``: the submesh only carries cell
+    integrals). ``original_cell_index`` maps each submesh cell back to its input position.
+    A parent without ghost cells cannot name those neighbours; it falls back to
+    ``dolfinx.mesh.create_submesh``.
+    """
+    from dolfinx.mesh import GhostMode, create_mesh, create_submesh
+    import ufl
+
+    comm, tdim = mesh.comm, mesh.topology.dim
+    cell_map = mesh.topology.index_map(tdim)
+    n_owned, n_ghost = cell_map.size_local, cell_map.num_ghosts
+    if comm.size > 1 and comm.allreduce(n_ghost, op=MPI.SUM) == 0:
+        out = create_submesh(mesh, tdim, cells)
+        return out[0], np.asarray(out[1], dtype=np.int32)
+    selected = np.zeros(n_owned + n_ghost, dtype=bool)
+    selected[cells] = True
+    selected[n_owned:] = _ghost_values(mesh, selected[:n_owned])
+    owned = np.flatnonzero(selected[:n_owned]).astype(np.int32)
+    targets = _ghost_targets(mesh, selected, owned)
+
+    mesh.topology.create_connectivity(tdim, 0)
+    c2v = mesh.topology.connectivity(tdim, 0).array.reshape(n_owned + n_ghost, -1)
+    nodes = geometry_nodes(mesh)  # affine geometry: node k of a cell is its vertex k
+    vertices = mesh.topology.index_map(0)
+    x = np.empty((vertices.size_local + vertices.num_ghosts, 3))
+    x[c2v.ravel()] = mesh.geometry.x[nodes.ravel()]
+    global_cells = vertices.local_to_global(c2v[owned].ravel()).reshape(len(owned), -1)
+
+    def keep_local(_comm, _nparts, _tdim, _cells, _ghost_mode):
+        return targets
+
+    domain = ufl.Mesh(mesh.ufl_domain().ufl_coordinate_element())
+    sub = create_mesh(comm, global_cells.astype(np.int64), x[:vertices.size_local], domain,
+                      ghost_mode=GhostMode.none, partitioner=keep_local)
+    first = comm.exscan(len(owned)) or 0
+    inputs = np.asarray(sub.topology.original_cell_index, dtype=np.int64) - first
+    return sub, owned[inputs].astype(np.int32)
+
+
+def _ghost_values(mesh, owned_flags: np.ndarray) -> np.ndarray:
+    """The owners' values of a per-cell flag on this rank's ghost cells."""
+    Q = function_space(mesh, element(mesh, "DG", 0))
+    flag = fem.Function(Q)
+    dof = dofmap_array(Q.dofmap)[:, 0]
+    n_owned = len(owned_flags)
+    flag.x.array[dof[:n_owned]] = owned_flags
+    flag.x.scatter_forward()
+    return flag.x.array[dof[n_owned:]] > 0.5
+
+
+def _ghost_targets(mesh, selected: np.ndarray, owned: np.ndarray):
+    """Destinations of each owned selected cell: this rank, then the owners of its selected
+    ghost facet neighbours (an AdjacencyList, as 0.5's cell partitioners return)."""
+    from dolfinx import cpp
+
+    tdim, rank = mesh.topology.dim, mesh.comm.rank
+    cell_map = mesh.topology.index_map(tdim)
+    n_owned = cell_map.size_local
+    owner = np.concatenate([np.full(n_owned, rank), np.asarray(cell_map.owners)]).astype(np.int32)
+    mesh.topology.create_connectivity(tdim - 1, tdim)
+    f2c = mesh.topology.connectivity(tdim - 1, tdim)
+    starts = f2c.offsets[:-1][np.diff(f2c.offsets) == 2]
+    a, b = f2c.array[starts], f2c.array[starts + 1]
+    cross = selected[a] & selected[b] & ((a < n_owned) != (b < n_owned))
+    mine, other = np.where(a[cross] < n_owned, a[cross], b[cross]), \
+        np.where(a[cross] < n_owned, b[cross], a[cross])
+    pairs = np.unique(np.stack([mine, owner[other]], axis=1), axis=0).reshape(-1, 2)
+    position = np.full(n_owned, -1, dtype=np.int64)
+    position[owned] = np.arange(len(owned))
+    extra = np.bincount(position[pairs[:, 0]], minlength=len(owned))
+    offsets = np.concatenate([[0], np.cumsum(1 + extra)]).astype(np.int32)
+    dest = np.empty(offsets[-1], dtype=np.int32)
+    dest[offsets[:-1]] = rank
+    order = np.argsort(position[pairs[:, 0]], kind="stable")
+    slot = offsets[:-1][position[pairs[order, 0]]] + 1
+    slot += np.arange(len(order)) - np.repeat(np.cumsum(extra) - extra, extra)
+    dest[slot] = pairs[order, 1]
+    return cpp.graph.AdjacencyList_int32(dest, offsets)
+
+
+def geometry_nodes(mesh) -> np.ndarray:
+    """Cell → geometry nodes as a 2-D array (an AdjacencyList on 0.5, an array later)."""
+    nodes = mesh.geometry.dofmap
+    if isinstance(nodes, np.ndarray):
+        return nodes
+    n = len(nodes.offsets) - 1
+    return nodes.array.reshape(n, -1) if n else nodes.array.reshape(0, 0)
 
 
 def dofmap_array(dofmap) -> np.ndarray:
