@@ -9,7 +9,7 @@
 
 Scene (default): penetrable monodisperse droplets in a cube L = 14 R at φ = 0.35, seed 0: 314
 placed, 225 on the current-carrying backbone (the default ``mechanics_droplets: backbone``),
-margin 1 R; mesh h = 0.2 R at the liquid metal, h_far = 2 R; potential of degree 2 (≈ 1.1 M dofs on
+margin 1 R; mesh h = 0.2 R at the liquid metal, h_far = 2 R; potential of degree 2 (3.3 M dofs on
 the LM submesh); λ_max = 1.5 in 5 steps, mechanics solver ``auto`` (iterative above 300 k dofs).
 
 The parent process (no MPI in it) places the droplets itself to print the network figures, then
