@@ -23,7 +23,9 @@ its near-nullspace, and Ŝ = −(1/μ_phase) M_p, the pressure mass matrix scale
 shear modulus (μ = 1 in the elastomer, ε in a soft-solid liquid metal), is the classical
 spectrally equivalent approximation of the Schur complement −B K⁻¹ Bᵀ of incompressible
 elasticity. Only the diagonal of M_p is inverted (Jacobi), which is spectrally equivalent for
-P1 on shape-regular meshes. The Krylov tolerance ``rtol`` is relative to ‖r‖; the outer
+P1 on shape-regular meshes. Ŝ is handed to PETSc as a pressure-block matrix of its own
+(``SchurPreType.USER``), so the Jacobian serves as its own preconditioning matrix and is not
+copied. The Krylov tolerance ``rtol`` is relative to ‖r‖; the outer
 Newton iteration decides convergence on the nonlinear residual alone, so the two solvers give
 the same accepted states to the Newton tolerance.
 
@@ -125,15 +127,22 @@ class BlockKrylov:
         self.nullspace = _rigid_body_modes(V, sel, comm)
         self.is_u.compose("nearnullspace", self.nullspace)
 
-        # Pressure block of the preconditioning matrix: −(1/μ) M_p per phase, zero on BC rows
-        # (those keep the identity rows of the Jacobian).
+        # Schur preconditioner: −(1/μ) M_p per phase on the pressure rows only, a matrix of the
+        # pressure block's size (the Jacobian itself is the preconditioning matrix of the
+        # displacement block, so no copy of it is kept). Pressure rows the Jacobian holds as
+        # identity rows (BCs, pressure dofs no phase touches) get its diagonal added.
         trial, test = ufl.TrialFunction(W), ufl.TestFunction(W)
         ps, qs = ufl.split(trial), ufl.split(test)
         m = sum(-scale * ps[i] * qs[i] * dx for i, dx, scale in pressure_forms)
+        # a zero term over the whole mesh allocates the diagonal of every pressure row
+        zero = fem.Constant(W.mesh, compat.ScalarType(0.0))
+        m = m + sum(zero * ps[i] * qs[i] * ufl.dx(domain=W.mesh) for i, _, _ in pressure_forms)
         mform = fem.form(m)
-        self.M = fem.petsc.assemble_matrix(mform, bcs, diagonal=0.0)
-        self.M.assemble()
-        self.P = None
+        M = fem.petsc.assemble_matrix(mform, bcs, diagonal=0.0)
+        M.assemble()
+        self.M = M.createSubMatrix(self.is_p, self.is_p)
+        M.destroy()
+        self.Sp = self.M.duplicate(copy=True)
 
         ksp = PETSc.KSP().create(comm)
         ksp.setOptionsPrefix(prefix)
@@ -142,7 +151,7 @@ class BlockKrylov:
             "ksp_type": "fgmres", "ksp_gmres_restart": 60, "ksp_rtol": rtol, "ksp_atol": 1e-30,
             "ksp_max_it": max_it, "ksp_norm_type": "unpreconditioned",
             "pc_type": "fieldsplit", "pc_fieldsplit_type": "schur",
-            "pc_fieldsplit_schur_fact_type": "upper", "pc_fieldsplit_schur_precondition": "a11",
+            "pc_fieldsplit_schur_fact_type": "upper",
             "fieldsplit_u_ksp_type": "preonly", "fieldsplit_u_pc_type": "gamg",
             "fieldsplit_u_pc_gamg_threshold": 0.02, "fieldsplit_u_mg_levels_ksp_type": "chebyshev",
             "fieldsplit_u_mg_levels_pc_type": "jacobi", "fieldsplit_u_mg_levels_ksp_max_it": 3,
@@ -159,15 +168,17 @@ class BlockKrylov:
         self.iterations = 0
 
     def set_operator(self, A) -> None:
-        if self.P is None:
-            self.P = A.duplicate(copy=True)
-        else:
-            A.copy(self.P, structure=PETSc.Mat.Structure.SAME_NONZERO_PATTERN)
-        self.P.axpy(1.0, self.M, structure=PETSc.Mat.Structure.SUBSET_NONZERO_PATTERN)
-        self.ksp.setOperators(A, self.P)
+        diag = A.getDiagonal()
+        d_p = diag.getSubVector(self.is_p)
+        self.M.copy(self.Sp, structure=PETSc.Mat.Structure.SAME_NONZERO_PATTERN)
+        self.Sp.setDiagonal(d_p, addv=PETSc.InsertMode.ADD_VALUES)
+        diag.restoreSubVector(self.is_p, d_p)
+        diag.destroy()
+        self.ksp.setOperators(A, A)
+        self.ksp.getPC().setFieldSplitSchurPreType(PETSc.PC.SchurPreType.USER, self.Sp)
 
     def destroy(self) -> None:
-        for obj in (self.ksp, self.M, self.P, self.is_u, self.is_p, self.nullspace):
+        for obj in (self.ksp, self.M, self.Sp, self.is_u, self.is_p, self.nullspace):
             if obj is not None:
                 obj.destroy()
 
