@@ -135,8 +135,10 @@ class BlockKrylov:
         ps, qs = ufl.split(trial), ufl.split(test)
         m = sum(-scale * ps[i] * qs[i] * dx for i, dx, scale in pressure_forms)
         # a zero term over the whole mesh allocates the diagonal of every pressure row
+        # (the same measure over every cell: a form takes one set of subdomain data)
         zero = fem.Constant(W.mesh, compat.ScalarType(0.0))
-        m = m + sum(zero * ps[i] * qs[i] * ufl.dx(domain=W.mesh) for i, _, _ in pressure_forms)
+        everywhere = pressure_forms[0][1].reconstruct(subdomain_id="everywhere")
+        m = m + sum(zero * ps[i] * qs[i] * everywhere for i, _, _ in pressure_forms)
         mform = fem.form(m)
         M = fem.petsc.assemble_matrix(mform, bcs, diagonal=0.0)
         M.assemble()
