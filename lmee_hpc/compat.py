@@ -110,9 +110,9 @@ def create_submesh(mesh, dim: int, entities: np.ndarray):
     Each submesh cell keeps its parent's vertex order, so cell-local dofs of equal elements
     correspond one to one. From 0.6 on this is ``dolfinx.mesh.create_submesh``. In 0.5 that
     function is quadratic in the submesh size (fixed upstream in FEniCS/dolfinx#2411: 12.8 s
-    for 282 k cells here, > 20 min for the 1 M-cell liquid metal of a random cluster), so there
-    the submesh is built with ``create_mesh`` from the owned cells instead (linear, 0.6 s for
-    282 k cells): :func:`_submesh_from_cells`.
+    for 282 k cells here, > 20 min for the liquid metal of the 225-droplet random cluster), so
+    there the submesh is built with ``create_mesh`` from the owned cells instead (linear: 1.0 s
+    for 282 k cells, 4.6 s for 1.17 M): :func:`_submesh_from_cells`.
     """
     entities = np.asarray(entities, dtype=np.int32)
     if DOLFINX_VERSION < (0, 6) and dim == mesh.topology.dim:
@@ -194,20 +194,19 @@ def _ghost_targets(mesh, selected: np.ndarray, owned: np.ndarray):
     starts = f2c.offsets[:-1][np.diff(f2c.offsets) == 2]
     a, b = f2c.array[starts], f2c.array[starts + 1]
     cross = selected[a] & selected[b] & ((a < n_owned) != (b < n_owned))
-    mine, other = np.where(a[cross] < n_owned, a[cross], b[cross]), \
-        np.where(a[cross] < n_owned, b[cross], a[cross])
+    a, b = a[cross], b[cross]
+    a_owned = a < n_owned
+    mine, other = np.where(a_owned, a, b), np.where(a_owned, b, a)
     pairs = np.unique(np.stack([mine, owner[other]], axis=1), axis=0).reshape(-1, 2)
     position = np.full(n_owned, -1, dtype=np.int64)
     position[owned] = np.arange(len(owned))
-    extra = np.bincount(position[pairs[:, 0]], minlength=len(owned))
-    offsets = np.concatenate([[0], np.cumsum(1 + extra)]).astype(np.int32)
-    dest = np.empty(offsets[-1], dtype=np.int32)
-    dest[offsets[:-1]] = rank
-    order = np.argsort(position[pairs[:, 0]], kind="stable")
-    slot = offsets[:-1][position[pairs[order, 0]]] + 1
-    slot += np.arange(len(order)) - np.repeat(np.cumsum(extra) - extra, extra)
-    dest[slot] = pairs[order, 1]
-    return cpp.graph.AdjacencyList_int32(dest, offsets)
+    # one entry per (cell, rank): the cell's own rank first, then its ghost destinations
+    cell = np.concatenate([np.arange(len(owned)), position[pairs[:, 0]]])
+    ranks = np.concatenate([np.full(len(owned), rank), pairs[:, 1]]).astype(np.int32)
+    is_ghost = np.concatenate([np.zeros(len(owned)), np.ones(len(pairs))])
+    dest = ranks[np.lexsort((is_ghost, cell))]
+    offsets = np.concatenate([[0], np.cumsum(np.bincount(cell, minlength=len(owned)))])
+    return cpp.graph.AdjacencyList_int32(dest, offsets.astype(np.int32))
 
 
 def geometry_nodes(mesh) -> np.ndarray:

@@ -35,7 +35,7 @@ def test_submesh_keeps_cells_vertex_order_and_parents():
     assert np.array_equal(sub.geometry.x[nodes_sub[:n_sub]],
                           mesh.geometry.x[nodes_par[parent[:n_sub]]])
     assert set(parent[:n_sub]) <= set(cells)
-    if not compat.DOLFINX_VERSION < (0, 6):
+    if compat.DOLFINX_VERSION >= (0, 6):
         return
     # 0.5: the create_mesh route gives the same global cell set as dolfinx's own create_submesh.
     native = dmesh.create_submesh(mesh, 3, cells)
