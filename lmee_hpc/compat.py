@@ -112,7 +112,7 @@ def create_submesh(mesh, dim: int, entities: np.ndarray):
     function is quadratic in the submesh size (fixed upstream in FEniCS/dolfinx#2411: 12.8 s
     for 282 k cells here, > 20 min for the liquid metal of the 225-droplet random cluster), so
     there the submesh is built with ``create_mesh`` from the owned cells instead (linear: 1.0 s
-    for 282 k cells, 4.6 s for 1.17 M): :func:`_submesh_from_cells`.
+    for 282 k cells, 4.6–7.2 s for 1.17 M): :func:`_submesh_from_cells`.
     """
     entities = np.asarray(entities, dtype=np.int32)
     if DOLFINX_VERSION < (0, 6) and dim == mesh.topology.dim:
