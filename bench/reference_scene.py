@@ -32,7 +32,8 @@ from lmee_hpc.errors import LmeeError  # noqa: E402
 from lmee_hpc.pipeline import run_scene  # noqa: E402
 from lmee_hpc.spec import SceneSpec  # noqa: E402
 
-STAGES = ("geometry", "mesh", "forms", "assembly", "factorisation", "solve", "electrostatics",
+STAGES = ("geometry", "mesh", "forms", "assembly", "factorisation", "solve", "extension",
+          "electrostatics",
           "io", "total")
 
 

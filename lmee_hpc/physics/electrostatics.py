@@ -25,8 +25,8 @@ from mpi4py import MPI
 from petsc4py import PETSc
 
 from .. import compat
-from ..errors import LinearSolverFailed
-from .dofs import assemble
+from ..errors import ElementInverted, LinearSolverFailed
+from .dofs import assemble, global_min
 from .kinematics import deformation_gradient, pulled_back_conductivity
 
 
@@ -59,14 +59,17 @@ class Electrostatics:
         V = compat.function_space(sub, compat.element(sub, "Lagrange", degree))
         self.V = V
         deformed = mech is not None
-        dx = ufl.Measure("dx", domain=sub,
-                         metadata={"quadrature_degree": 2 * degree + (2 if deformed else 0)})
+        qdeg = 2 * degree + (2 if deformed else 0)
+        dx = ufl.Measure("dx", domain=sub, metadata={"quadrature_degree": qdeg})
         phi, psi = ufl.TrialFunction(V), ufl.TestFunction(V)
         if deformed:
             Vu = compat.function_space(sub, compat.element(sub, "Lagrange", 2, shape=(3,)))
             self.u_sub = fem.Function(Vu)
             self._copy_map = self._displacement_map(mech, Vu, parent_cells)
             K = pulled_back_conductivity(deformation_gradient(self.u_sub))
+            # J at the points where K is integrated: K is positive definite only where J > 0
+            self._det = compat.expression(ufl.det(deformation_gradient(self.u_sub)),
+                                          compat.quadrature_points(qdeg))
         else:
             K = ufl.Identity(3)
         self.a = fem.form(ufl.inner(K * ufl.grad(phi), ufl.grad(psi)) * dx)
@@ -143,11 +146,28 @@ class Electrostatics:
         """Global number of potential dofs (all in the liquid metal)."""
         return self.V.dofmap.index_map.size_global * self.V.dofmap.index_map_bs
 
+    def _check_orientation(self) -> None:
+        """Refuse a folded liquid metal: with J ≤ 0 at a quadrature point the pulled-back
+        conductivity J F⁻¹F⁻ᵀ is indefinite and the "resistance" is meaningless (seen as a jump
+        of ΔΩ/Ω0 from 2.5 to 7e6 in one step once a neck cell folded between the mechanics'
+        check points). The mechanics checks J at its own (degree-4) points only; J of a P2
+        map is cubic, so it is checked again here at the electrostatic quadrature points."""
+        sub = self.submesh
+        n = sub.topology.index_map(sub.topology.dim).size_local
+        vals = compat.eval_expression(self._det, sub, np.arange(n, dtype=np.int32))
+        j_min = global_min(self.comm, float(np.min(vals)) if vals.size else np.inf)
+        if not j_min > 0.0:
+            raise ElementInverted(f"the deformed liquid metal folds (det F = {j_min:.3g} at an "
+                                  "electrostatic quadrature point): refine the mesh at necks "
+                                  "(mesh.neck_refinement) or lower lambda_max")
+        self.min_det_f = j_min
+
     def resistance(self) -> float:
         """Solve and return Ω̂ of the reduced model (V = 1, σ = 1); collective."""
         t0 = time.perf_counter()
         if self.mech is not None:
             self._update_displacement()
+            self._check_orientation()
         A, b = self.A, self.b
         A.zeroEntries()
         fem.petsc.assemble_matrix(A, self.a, self.bcs)

@@ -6,8 +6,8 @@ The Newton system of the Taylor–Hood problem is the saddle point
     [ B   C  ] [dp] = [r_p],     C = 0 in the incompressible elastomer,
 
 with K the displacement stiffness (in the fluid-cavity model its rows of liquid-metal-only dofs
-are the mesh-extension rows; the cluster pressures are eliminated outside, see
-:mod:`.mechanics`).
+are identity rows, the mesh extension being solved afterwards with :func:`extension_solver`; the
+cluster pressures are eliminated outside, see :mod:`.mechanics`).
 
 ``direct``: MUMPS LU of the whole matrix (METIS ordering, null-pivot detection). Robust on every
 scene; memory and time grow like n^{4/3}–n² in 3D, so it is the choice up to a few 10⁵ dofs.
@@ -83,6 +83,24 @@ class DirectSolver:
 
     def destroy(self) -> None:
         self.ksp.destroy()
+
+
+def extension_solver(comm, prefix: str, kind: str):
+    """KSP for the LM mesh-extension block (SPD near the reference state): MUMPS LU with the
+    direct mechanics, CG + GAMG with the iterative one."""
+    ksp = PETSc.KSP().create(comm)
+    ksp.setOptionsPrefix(prefix)
+    opts = PETSc.Options()
+    if kind == "direct":
+        settings = {"ksp_type": "preonly", "pc_type": "lu", "pc_factor_mat_solver_type": "mumps",
+                    "mat_mumps_icntl_7": 5, "mat_mumps_icntl_24": 1}
+    else:
+        settings = {"ksp_type": "cg", "pc_type": "gamg", "ksp_rtol": 1e-10, "ksp_atol": 1e-30,
+                    "ksp_max_it": 500}
+    for key, value in settings.items():
+        opts[f"{prefix}{key}"] = value
+    ksp.setFromOptions()
+    return ksp
 
 
 class BlockKrylov:

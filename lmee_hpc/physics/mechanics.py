@@ -15,12 +15,21 @@ P_c, one unknown per cluster, that keeps the cluster's volume:
 
 V_c depends only on the cluster's boundary motion (det ∇φ is a null Lagrangian, and the cubic
 J is integrated exactly), so the displacement dofs inside the liquid metal carry no mechanics:
-their rows are replaced by a mesh-motion extension (the stationarity of a compressible
-neo-Hookean energy ½(tr C − 3) − ln J + ½κ ln²J, κ = 10, over the LM, whose −ln J barrier keeps the
-extension invertible) that moves the LM mesh with its boundary; it carries no mechanics and is
-used only to pull electrostatics back to the reference mesh. Each Newton step
-factorises the sparse Jacobian A once (MUMPS) and eliminates the m cluster pressures through
-the m×m Schur complement S = Bᵀ A⁻¹ B, B_c = ∂V_c/∂u (m + 1 cheap re-solves).
+the system is block-triangular and is solved in two stages per load level:
+
+1. *Mechanics*: Newton on the elastomer displacements, p_e and the P_c, with the LM-only
+   displacement rows held as identity rows (those dofs do not move). Each Newton step
+   factorises the sparse Jacobian A once (MUMPS) and eliminates the m cluster pressures through
+   the m×m Schur complement S = Bᵀ A⁻¹ B, B_c = ∂V_c/∂u (m + 1 cheap re-solves).
+2. *Extension*: with the LM boundary now fixed, the LM-only dofs are moved to the stationary
+   point of a compressible neo-Hookean energy ½(tr C − 3) − ln J + ½κ ln²J (κ = 10) over the LM,
+   whose −ln J barrier keeps the map invertible; see :meth:`Mechanics.extend`. It carries no
+   mechanics and is used only to pull electrostatics back to the reference mesh.
+
+Solving the two together (as one Newton system) let the extension, which is the harder
+nonlinear problem at the re-entrant neck creases, stall the mechanics: on the k = 1.7 chain the
+elastomer residual was at 1e-14 while the coupled iteration stalled near λ = 1.8 on the extension
+rows alone.
 
 ``soft_solid``. The LM is a neo-Hookean solid of shear modulus ε = μ_LM/μ, incompressible, with
 its own P1 pressure p_l in LM cells only, so the pressure may jump across the interface. Converges
@@ -33,7 +42,8 @@ lateral faces traction-free, u·n = 0 on mirror planes, and the rigid motions th
 load in the exact solution.
 
 Convergence is declared only if the residual norm (including the volume constraints) falls below
-max(rtol·‖r₀‖, atol); NaN, growth or a failed factorisation abort the attempt.
+max(rtol·‖r₀‖, atol), and, in the cavity model, the extension converged too; NaN, growth or a
+failed factorisation abort the attempt.
 """
 
 from __future__ import annotations
@@ -148,7 +158,9 @@ class Mechanics:
             eps = fem.Constant(mesh, compat.ScalarType(lm_ratio))
             R = R + phase(eps, fields[2], tests[2], dx_lm)
         elif self.cavity:
-            dVdu = ufl.inner(J * ufl.inv(F).T, ufl.grad(v))
+            # cof F = J F⁻ᵀ written without the division, so that a folded extension (J = 0 at
+            # a point) cannot put a NaN into the elastomer rows
+            dVdu = ufl.inner(ufl.cofac(F), ufl.grad(v))
             for tag in ms.lm_clusters:
                 Pc = fem.Constant(mesh, compat.ScalarType(0.0))
                 self._P_const.append(Pc)
@@ -170,7 +182,10 @@ class Mechanics:
         # Reaction: the residual tested with the x-indicator of the right grip's dofs.
         self.w_react = fem.Function(self.W)
         self.reaction_form = fem.form(ufl.replace(R, {test: self.w_react}))
-        self.detF_expr = compat.expression(J, compat.quadrature_points(quadrature_degree))
+        # J of the P2 map is a cubic per cell: checked on the degree-6 points (as used by
+        # electrostatics) as well as the forms' own, which alone missed folds between them
+        pts = np.vstack([compat.quadrature_points(quadrature_degree), compat.quadrature_points(6)])
+        self.detF_expr = compat.expression(J, pts)
         self._lm_forms = []
         if self.has_lm:
             p_l = fields[2] if self.model == "soft_solid" else one
@@ -202,6 +217,9 @@ class Mechanics:
                                              options_prefix, rtol=krylov_rtol)
         self.ksp = self.linear.ksp
         self.krylov_iterations = 0  # linear iterations of the iterative solver, cumulative
+        self.extension_iterations = 0  # Newton iterations of the LM extension, cumulative
+        if self.cavity:
+            self._ext_ksp = linear.extension_solver(self.comm, options_prefix + "ext_", kind)
         self.solver_options = {**self.linear.options, "quadrature_degree": quadrature_degree,
                                "newton_rtol": rtol, "newton_atol": atol, "newton_max_it": max_it,
                                "lm_model": self.model}
@@ -283,12 +301,15 @@ class Mechanics:
             rows.append(to_W[lm_only])
         rows = np.setdiff1d(np.concatenate(rows), bc_dofs)
         self.ext_rows = rows[rows < owned].astype(np.int32)  # owned rows only
-        keep = np.zeros(owned, dtype=bool)
-        keep[self.ext_rows] = True
-        self._not_ext = np.flatnonzero(~keep).astype(np.int32)
         self.K_ext = fem.petsc.create_matrix(self._ext_jac)
         self.K_ext.setOption(PETSc.Mat.Option.KEEP_NONZERO_PATTERN, True)
         self._ext_vec = fem.petsc.create_vector(self._ext_res)
+        start = self.A.getOwnershipRange()[0]
+        self._ext_is = PETSc.IS().createGeneral((self.ext_rows + start).astype(PETSc.IntType),
+                                                comm=self.comm)
+        self._K_ii = None
+        self._ext_full = self.K_ext.createVecRight()  # an increment of the whole state
+        self._ext_tmp = self.K_ext.createVecLeft()
         self._B = [fem.petsc.create_vector(f) for f in self._dV_forms]  # ghosted: assembled into
         self._X = [self.A.createVecLeft() for _ in self.ms.lm_clusters]
         self.V0 = np.array([assemble(self.comm, f) for f in self._V_forms])
@@ -357,13 +378,7 @@ class Mechanics:
         fem.petsc.set_bc(b, self.bcs, x, -1.0)
         if not self.cavity:
             return b.norm()
-        e = self._ext_vec
-        with e.localForm() as loc:
-            loc.set(0.0)
-        fem.petsc.assemble_vector(e, self._ext_res)
-        e.ghostUpdate(addv=PETSc.InsertMode.ADD, mode=PETSc.ScatterMode.REVERSE)
-        rows = self.ext_rows
-        b.array[rows] = e.array[rows]
+        b.array[self.ext_rows] = 0.0  # the extension is solved afterwards (extend)
         self.g = np.array([assemble(self.comm, f) for f in self._V_forms]) - self.V0
         return float(np.sqrt(b.norm() ** 2 + np.sum(self.g ** 2)))
 
@@ -373,13 +388,7 @@ class Mechanics:
         fem.petsc.assemble_matrix(A, self.Jform, self.bcs)
         A.assemble()
         if self.cavity:
-            K = self.K_ext
-            K.zeroEntries()
-            fem.petsc.assemble_matrix(K, self._ext_jac)
-            K.assemble()
-            K.zeroRowsLocal(self._not_ext, diag=0.0)
-            A.zeroRowsLocal(self.ext_rows, diag=0.0)
-            A.axpy(1.0, K, structure=PETSc.Mat.Structure.SUBSET_NONZERO_PATTERN)
+            A.zeroRowsLocal(self.ext_rows, diag=1.0)
             for Bc, form in zip(self._B, self._dV_forms):
                 with Bc.localForm() as loc:
                     loc.set(0.0)
@@ -443,6 +452,11 @@ class Mechanics:
         tm = self.timings
         t0 = time.perf_counter()
         r0 = self._assemble_residual()
+        if not np.isfinite(r0):
+            # the extrapolated predictor folds cells: start from the last accepted state (the
+            # first correction then carries the new grip displacement)
+            self.restore()
+            r0 = self._assemble_residual()
         tm["assembly"] = tm.get("assembly", 0.0) + time.perf_counter() - t0
         r = r0
         if not np.isfinite(r0):
@@ -481,11 +495,136 @@ class Mechanics:
             if it >= self.STALL_IT and r > self.STALL_RATIO * r0:
                 return NewtonOutcome(False, it, r, "stalled")
             if r <= max(self.rtol * r0, self.atol):
+                if self.cavity and not self.extend():
+                    return NewtonOutcome(False, it, r, "extension")
                 return NewtonOutcome(True, it, r, "converged")
             if r > 1e6 * max(r0, self.atol):
                 return NewtonOutcome(False, it, r, "diverged")
             refactor = r > self.REUSE_RATE * r_old
         return NewtonOutcome(False, self.max_it, r, "max_it")
+
+    # -------------------------------------------------------------------- LM mesh extension
+    #: smallest fraction of the boundary increment the extension's continuation may try
+    EXT_MIN_FRACTION = 1.0 / 64
+    #: Newton iterations of one extension try
+    EXT_MAX_IT = 25
+
+    def _ext_residual(self) -> np.ndarray:
+        """Extension residual on the owned LM-only rows (NaN where the map has folded)."""
+        e = self._ext_vec
+        with e.localForm() as loc:
+            loc.set(0.0)
+        fem.petsc.assemble_vector(e, self._ext_res)
+        e.ghostUpdate(addv=PETSc.InsertMode.ADD, mode=PETSc.ScatterMode.REVERSE)
+        return e.array[self.ext_rows].copy()
+
+    def _ext_jacobian(self) -> None:
+        """Assemble the extension Jacobian; factorise its LM-only block K_ii."""
+        K = self.K_ext
+        K.zeroEntries()
+        fem.petsc.assemble_matrix(K, self._ext_jac)
+        K.assemble()
+        self._K_ii = K.createSubMatrix(self._ext_is, self._ext_is, submat=self._K_ii)
+        self._ext_ksp.setOperators(self._K_ii)
+        self._ext_ksp.setUp()
+
+    def _ext_solve(self, rhs: np.ndarray) -> np.ndarray | None:
+        """K_ii⁻¹ rhs on the owned LM-only rows, None if the solve failed."""
+        b, x = self._K_ii.createVecs()
+        b.array[:] = rhs
+        self._ext_ksp.solve(b, x)
+        out = x.array.copy() if self._ext_ksp.getConvergedReason() > 0 else None
+        b.destroy(), x.destroy()
+        if not self.comm.allreduce(out is not None and bool(np.all(np.isfinite(out))), op=MPI.LAND):
+            return None
+        return out
+
+    def _norm(self, local: np.ndarray) -> float:
+        return float(np.sqrt(self.comm.allreduce(float(local @ local), op=MPI.SUM)))
+
+    def _set_state(self, values: np.ndarray, interior: np.ndarray | None = None) -> None:
+        self.w.x.array[:] = values
+        if interior is not None:
+            self.w.x.array[self.ext_rows] = interior
+        self.w.x.scatter_forward()
+
+    def extend(self) -> bool:
+        """Move the LM-only displacement dofs to the extension of the current LM boundary
+        (collective; called once the mechanics has converged).
+
+        Continuation from the last accepted state: every other dof (the LM boundary) goes a
+        fraction s of the way from its accepted value to its new one. The interior starts from
+        the tangent predictor δ_i = −K_ii⁻¹ K_iΓ Δ_Γ of the last converged extension, then
+        Newton on the extension's stationarity, each correction halved while it folds the map
+        (NaN from ln J, J ≤ 0) or raises the residual. A converged try doubles the next
+        fraction, a failed one halves it; below :attr:`EXT_MIN_FRACTION` the LM mesh cannot
+        follow its boundary without folding, and False is returned (state left as it came,
+        the interior at the last try). Iterations are added to ``extension_iterations``.
+        """
+        t0 = time.perf_counter()
+        target = self.w.x.array.copy()
+        done = self.w_prev.x.array.copy()
+        base = done.copy()
+        s_done, ds = 0.0, 1.0
+        try:
+            while s_done < 1.0:
+                s = min(1.0, s_done + ds)
+                trial = target if s == 1.0 else base + s * (target - base)
+                if self._extend_to(done, trial):
+                    done = self.w.x.array.copy()
+                    s_done = s
+                    ds *= 2.0
+                    continue
+                ds *= 0.5
+                if ds < self.EXT_MIN_FRACTION:
+                    self._set_state(target, done[self.ext_rows])
+                    return False
+            return True
+        finally:
+            self.timings["extension"] = self.timings.get("extension", 0.0) + time.perf_counter() - t0
+
+    def _extend_to(self, done: np.ndarray, trial: np.ndarray) -> bool:
+        """One continuation try: boundary from ``done`` (a converged extension) to ``trial``."""
+        rows = self.ext_rows
+        owned = len(self._ext_full.array)
+        self._set_state(done)
+        self._ext_jacobian()
+        delta = trial[:owned] - done[:owned]
+        delta[rows] = 0.0
+        self._ext_full.array[:] = delta
+        self.K_ext.mult(self._ext_full, self._ext_tmp)
+        coupling = self._ext_tmp.array[rows].copy()
+        step = self._ext_solve(coupling)
+        if step is None:
+            return False
+        interior = done[rows] - step
+        self._set_state(trial, interior)
+        tol = max(self.atol, self.rtol * self._norm(coupling))
+        r_vec = self._ext_residual()
+        r = self._norm(r_vec)
+        refactor = True
+        for _ in range(self.EXT_MAX_IT):
+            if not np.isfinite(r):
+                return False
+            if r <= tol:
+                return True
+            if refactor:
+                self._ext_jacobian()
+            step = self._ext_solve(r_vec)
+            self.extension_iterations += 1
+            if step is None:
+                return False
+            r_old, alpha = r, 1.0
+            for _ in range(self.LINE_SEARCH_HALVINGS + 2):
+                self._set_state(trial, interior - alpha * step)
+                r_vec = self._ext_residual()
+                r = self._norm(r_vec)
+                if np.isfinite(r) and r < r_old:
+                    break
+                alpha *= 0.5
+            interior = interior - alpha * step
+            refactor = alpha < 1.0 or r > self.REUSE_RATE * r_old
+        return False
 
     # ------------------------------------------------------------------------------ diagnostics
     def reaction(self) -> float:
@@ -494,6 +633,7 @@ class Mechanics:
         return assemble(self.comm, self.reaction_form)
 
     def min_det_f(self) -> float:
+        """Smallest det F over the cells' check points (see ``detF_expr``), all phases."""
         mesh = self.ms.mesh
         n = mesh.topology.index_map(3).size_local
         vals = compat.eval_expression(self.detF_expr, mesh, np.arange(n, dtype=np.int32))
@@ -529,6 +669,8 @@ class Mechanics:
         for obj in (self.A, self.b, self.dw):
             obj.destroy()
         if self.cavity:
-            self.K_ext.destroy()
-            for v in (self._ext_vec, *self._B, *self._X):
-                v.destroy()
+            self._ext_ksp.destroy()
+            for obj in (self.K_ext, self._K_ii, self._ext_is, self._ext_full, self._ext_tmp,
+                        self._ext_vec, *self._B, *self._X):
+                if obj is not None:
+                    obj.destroy()

@@ -70,6 +70,11 @@ def advance(mech, lam_from: float, lam_to: float, history: list[float], *, min_i
                 raise ElementInverted(f"det F ≤ 0 in a converged state at {where}: elements "
                                       "fold; refine the mesh at necks (mesh.neck_refinement) "
                                       "or lower lambda_max", lam=lam)
+            if last_reason == "extension":
+                raise ElementInverted(f"the mechanics converged but the liquid-metal mesh cannot "
+                                      f"follow its boundary without folding at {where}: refine "
+                                      "the mesh at necks (mesh.neck_refinement) or lower "
+                                      "lambda_max", lam=lam)
             if last_reason == "linear_solver":
                 if getattr(mech, "solver_options", {}).get("mechanics") == "iterative":
                     what, hint = ("FGMRES + field-split AMG did not converge",

@@ -1,0 +1,85 @@
+"""The fluid-cavity model's two stages (mechanics, then the LM mesh extension) and the refusal
+of a folded liquid metal by electrostatics."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from mpi4py import MPI
+
+from lmee_hpc.errors import ElementInverted
+from lmee_hpc.geometry import build_scene
+from lmee_hpc.mesh import build_mesh
+from lmee_hpc.physics.electrostatics import Electrostatics
+from lmee_hpc.physics.mechanics import Mechanics
+from lmee_hpc.physics.stepping import advance
+
+from .scenes import spec
+
+pytestmark = pytest.mark.mpi  # the staging and the check are collective: also on 2 ranks
+
+
+@pytest.fixture(scope="module")
+def chain():
+    s = spec({"family": "linear", "k": 1.7, "n": 2}, h=0.6)
+    ms = build_mesh(build_scene(s.geometry), s.mesh, MPI.COMM_WORLD)
+    mech = Mechanics(ms)
+    yield ms, mech
+    mech.destroy()
+
+
+def test_mechanics_residual_ignores_lm_interior(chain):
+    """The staging rests on this: the cavity volumes and the elastomer residual depend on the
+    LM boundary only (cof F written without division, J cubic integrated exactly), so moving
+    the LM-only dofs arbitrarily leaves them unchanged to round-off."""
+    _, mech = chain
+    mech.restore()
+    mech.set_stretch(1.3)
+    mech.initial_guess(1.3, 1.0, None)
+    mech.P[:] = 0.7
+    r1 = mech._assemble_residual()
+    b1, g1 = mech.b.array.copy(), mech.g.copy()
+    rng = np.random.default_rng(0)
+    mech.w.x.array[mech.ext_rows] += 0.05 * rng.standard_normal(len(mech.ext_rows))
+    mech.w.x.scatter_forward()
+    r2 = mech._assemble_residual()
+    assert r1 > 1e-2
+    assert np.max(np.abs(mech.b.array - b1)) < 1e-12 * r1
+    assert np.max(np.abs(mech.g - g1)) < 1e-12
+    assert abs(r2 - r1) < 1e-12 * r1
+
+
+def test_accepted_state_has_a_converged_extension(chain):
+    """After a load step the extension is at its stationary point (residual on the LM-only
+    rows at the Newton tolerance) and the LM mesh is not folded."""
+    _, mech = chain
+    mech.w_prev.x.array[:] = 0.0
+    mech.P_prev[:] = 0.0
+    mech.restore()
+    advance(mech, 1.0, 1.2, [1.0], min_increment=1e-4, max_cutbacks=8)
+    r_ext = mech._norm(mech._ext_residual())
+    assert r_ext < 1e-8
+    assert mech.min_det_f() > 0.5
+    assert mech.extension_iterations > 0
+
+
+def test_folded_liquid_metal_is_refused(chain):
+    """A map with J < 0 in the liquid metal makes the pulled-back conductivity indefinite:
+    electrostatics raises ELEMENT_INVERTED instead of returning a number (here the mirror
+    map x → −x, J = −1 everywhere)."""
+    ms, mech = chain
+    es = Electrostatics(ms, mech)
+    try:
+        mech.w.x.array[:] = 0.0  # the reference state: fine
+        omega = es.resistance()
+        assert np.isfinite(omega) and omega > 0
+        V0, to_W = mech.W.sub(0).collapse()
+        from dolfinx import fem
+        u = fem.Function(V0)
+        u.interpolate(lambda x: np.vstack([-2.0 * x[0], 0.0 * x[1], 0.0 * x[2]]))
+        mech.w.x.array[np.asarray(to_W)] = u.x.array
+        mech.w.x.scatter_forward()
+        with pytest.raises(ElementInverted, match="liquid metal folds"):
+            es.resistance()
+    finally:
+        es.destroy()
