@@ -58,11 +58,19 @@ def choose(kind: str, n_dofs: int) -> str:
 
 
 class DirectSolver:
-    """MUMPS LU of the assembled Jacobian (``preonly`` + ``lu``)."""
+    """MUMPS LU of the assembled Jacobian (``preonly`` + ``lu``).
+
+    ``keep``: optional index set of the rows (and columns) to factorise; the others must be
+    decoupled identity rows with a zero right-hand side (the fluid-cavity model's LM-only
+    rows), whose solution is 0. Leaving them out of the factorisation saves their share of the
+    fill: the stored pattern still couples them through entries that are zero only in value.
+    """
 
     kind = "direct"
 
-    def __init__(self, comm, prefix: str):
+    def __init__(self, comm, prefix: str, keep=None):
+        self.keep = keep
+        self._A = None
         ksp = PETSc.KSP().create(comm)
         ksp.setOptionsPrefix(prefix)
         opts = PETSc.Options()
@@ -79,10 +87,28 @@ class DirectSolver:
         self.iterations = 0
 
     def set_operator(self, A) -> None:
+        if self.keep is not None:
+            self._A = A.createSubMatrix(self.keep, self.keep, submat=self._A)
+            A = self._A
         self.ksp.setOperators(A)
+
+    def solve(self, b, x) -> int:
+        """x = A⁻¹ b (0 on the rows left out); returns PETSc's converged reason."""
+        if self.keep is None:
+            self.ksp.solve(b, x)
+            return self.ksp.getConvergedReason()
+        x.set(0.0)
+        b_k, x_k = b.getSubVector(self.keep), x.getSubVector(self.keep)
+        self.ksp.solve(b_k, x_k)
+        b.restoreSubVector(self.keep, b_k)
+        x.restoreSubVector(self.keep, x_k)
+        return self.ksp.getConvergedReason()
 
     def destroy(self) -> None:
         self.ksp.destroy()
+        for obj in (self._A, self.keep):
+            if obj is not None:
+                obj.destroy()
 
 
 def extension_solver(comm, prefix: str, kind: str):
@@ -196,6 +222,11 @@ class BlockKrylov:
         diag.destroy()
         self.ksp.setOperators(A, A)
         self.ksp.getPC().setFieldSplitSchurPreType(PETSc.PC.SchurPreType.USER, self.Sp)
+
+    def solve(self, b, x) -> int:
+        """x ≈ A⁻¹ b to ``rtol``; returns PETSc's converged reason."""
+        self.ksp.solve(b, x)
+        return self.ksp.getConvergedReason()
 
     def destroy(self) -> None:
         for obj in (self.ksp, self.M, self.Sp, self.is_u, self.is_p, self.nullspace):

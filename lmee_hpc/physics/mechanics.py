@@ -208,7 +208,14 @@ class Mechanics:
             self._setup_cavity(plain)
         kind = linear.choose(linear_solver, self.dofs)
         if kind == "direct":
-            self.linear = linear.DirectSolver(self.comm, options_prefix)
+            keep = None
+            if self.cavity:  # the LM-only rows are identity rows: left out of the factorisation
+                owned = self.W.dofmap.index_map.size_local * self.W.dofmap.index_map_bs
+                rows = np.setdiff1d(np.arange(owned, dtype=np.int64), self.ext_rows)
+                start = self.A.getOwnershipRange()[0]
+                keep = PETSc.IS().createGeneral((rows + start).astype(PETSc.IntType),
+                                                comm=self.comm)
+            self.linear = linear.DirectSolver(self.comm, options_prefix, keep=keep)
         else:
             pressures = [(1, dx_el, 1.0)]
             if self.model == "soft_solid":
@@ -401,17 +408,17 @@ class Mechanics:
         """One Newton correction; False if the linear solver failed."""
         ksp, x = self.ksp, compat.petsc_vec(self.w)
         t2 = time.perf_counter()
-        ksp.solve(self.b, self.dw)
+        reason = self.linear.solve(self.b, self.dw)
         self.krylov_iterations += ksp.getIterationNumber()
         # a factorisation with (near-)null pivots can return non-finite corrections silently
-        if ksp.getConvergedReason() <= 0 or not np.isfinite(self.dw.norm()):
+        if reason <= 0 or not np.isfinite(self.dw.norm()):
             return False
         if self.cavity:
             m = len(self._B)
             for Bc, Xc in zip(self._B, self._X):
-                ksp.solve(Bc, Xc)
+                reason = self.linear.solve(Bc, Xc)
                 self.krylov_iterations += ksp.getIterationNumber()
-                if ksp.getConvergedReason() <= 0:
+                if reason <= 0:
                     return False
             S = np.array([[self._B[i].dot(self._X[j]) for j in range(m)] for i in range(m)])
             rhs = self.g - np.array([Bc.dot(self.dw) for Bc in self._B])
@@ -602,7 +609,7 @@ class Mechanics:
         tol = max(self.atol, self.rtol * self._norm(coupling))
         r_vec = self._ext_residual()
         r = self._norm(r_vec)
-        refactor = True
+        refactor = False  # the first correction reuses the predictor's factors (chord step)
         for _ in range(self.EXT_MAX_IT):
             if not np.isfinite(r):
                 return False
