@@ -26,7 +26,7 @@ import numpy as np
 from mpi4py import MPI
 
 from . import __version__
-from .errors import LmeeError, QualityCheckFailed
+from .errors import LmeeError, NewtonDiverged, QualityCheckFailed
 from .result import RunResult, StepRecord
 from .spec.scene import SceneSpec
 
@@ -104,11 +104,32 @@ def solve_scene(spec: SceneSpec, scene, comm: MPI.Comm = MPI.COMM_WORLD, progres
     lams = [1.0 + (ld.lambda_max - 1.0) * i / ld.steps for i in range(1, ld.steps + 1)]
     history = [1.0]
     pressure_ok = True
+    stability = {"checked": False, "first_unstable_lambda": None, "max_negative_modes": 0}
+    warnings: list[str] = []
     try:
         for i, lam in enumerate(lams if need_mechanics else []):
             krylov_before = mech.krylov_iterations
-            st = advance(mech, history[-1], lam, history, min_increment=ld.min_increment,
-                         max_cutbacks=ld.max_cutbacks, deadline=deadline)
+            try:
+                st = advance(mech, history[-1], lam, history, min_increment=ld.min_increment,
+                             max_cutbacks=ld.max_cutbacks, deadline=deadline)
+            except NewtonDiverged as exc:
+                if stability["first_unstable_lambda"] is not None:
+                    exc.message += (f"; the equilibrium path had already lost stability at λ = "
+                                    f"{stability['first_unstable_lambda']:.6g} (see "
+                                    "checks.stability)")
+                    exc.context["first_unstable_lambda"] = stability["first_unstable_lambda"]
+                raise
+            modes = mech.negative_modes()
+            if modes is not None:
+                stability["checked"] = True
+                stability["max_negative_modes"] = max(stability["max_negative_modes"], modes)
+                if modes > 0 and stability["first_unstable_lambda"] is None:
+                    stability["first_unstable_lambda"] = lam
+                    warnings.append(
+                        f"the equilibrium path is unstable at λ = {lam:.6g} ({modes} negative "
+                        "mode(s) of the constrained tangent stiffness, first seen at this "
+                        "reported step): states from here on are equilibria a real sample would "
+                        "leave, e.g. by a buckling neck crease")
             omega_hat = es.resistance() / factor
             lm = mech.lm_state()
             stress_hat = mech.reaction() / area
@@ -174,8 +195,9 @@ def solve_scene(spec: SceneSpec, scene, comm: MPI.Comm = MPI.COMM_WORLD, progres
                 "max_lm_pressure_spread": max((max(s.lm_pressure_spread, default=0.0)
                                                for s in steps), default=0.0),
                 "electro_direct_fallbacks": es.fallbacks,
+                "stability": stability,
                 "resistance_bound": "Ω_h ≤ Ω (conforming energy: conductance over-estimated)"},
-        fields=fields,
+        fields=fields, warnings=warnings,
     )
 
 

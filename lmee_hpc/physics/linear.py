@@ -1,4 +1,4 @@
-"""Linear solvers of the mechanics Newton step: MUMPS LU, or Krylov with a block preconditioner.
+"""Linear solvers of the mechanics Newton step: MUMPS LDLᵀ, or Krylov with a block preconditioner.
 
 The Newton system of the Taylor–Hood problem is the saddle point
 
@@ -9,7 +9,7 @@ with K the displacement stiffness (in the fluid-cavity model its rows of liquid-
 are identity rows, the mesh extension being solved afterwards with :func:`extension_solver`; the
 cluster pressures are eliminated outside, see :mod:`.mechanics`).
 
-``direct``: MUMPS LU of the whole matrix (METIS ordering, null-pivot detection). Robust on every
+``direct``: MUMPS LDLᵀ of the whole (symmetric) matrix (METIS ordering, null-pivot detection). Robust on every
 scene; memory and time grow like n^{4/3}–n² in 3D, so it is the choice up to a few 10⁵ dofs.
 
 ``iterative``: FGMRES on the monolithic matrix, right-preconditioned by PETSc's Schur-complement
@@ -58,7 +58,10 @@ def choose(kind: str, n_dofs: int) -> str:
 
 
 class DirectSolver:
-    """MUMPS LU of the assembled Jacobian (``preonly`` + ``lu``).
+    """MUMPS LDLᵀ of the assembled Jacobian (``preonly`` + ``cholesky``, MUMPS's symmetric
+    indefinite mode): the Jacobian of the mixed potential is symmetric, so this factorises half
+    the matrix, and the inertia of the factors (:meth:`inertia`) tells the stability of an
+    equilibrium.
 
     ``keep``: optional index set of the rows (and columns) to factorise; the others must be
     decoupled identity rows with a zero right-hand side (the fluid-cavity model's LM-only
@@ -75,22 +78,28 @@ class DirectSolver:
         ksp.setOptionsPrefix(prefix)
         opts = PETSc.Options()
         opts[f"{prefix}ksp_type"] = "preonly"
-        opts[f"{prefix}pc_type"] = "lu"
+        opts[f"{prefix}pc_type"] = "cholesky"
         opts[f"{prefix}pc_factor_mat_solver_type"] = "mumps"
         opts[f"{prefix}mat_mumps_icntl_14"] = 200   # workspace headroom for pivoting
         opts[f"{prefix}mat_mumps_icntl_24"] = 1     # detect null pivots instead of dying
         opts[f"{prefix}mat_mumps_icntl_7"] = 5      # METIS ordering (fastest here)
         ksp.setFromOptions()
         self.ksp = ksp
-        self.options = {"mechanics": "direct", "ksp_type": "preonly", "pc_type": "lu",
-                        "factor": "mumps"}
+        self.options = {"mechanics": "direct", "ksp_type": "preonly", "pc_type": "cholesky",
+                        "factor": "mumps (symmetric indefinite LDLᵀ)"}
         self.iterations = 0
 
     def set_operator(self, A) -> None:
         if self.keep is not None:
             self._A = A.createSubMatrix(self.keep, self.keep, submat=self._A)
             A = self._A
+        A.setOption(PETSc.Mat.Option.SYMMETRIC, True)
         self.ksp.setOperators(A)
+
+    def inertia(self) -> tuple[int, int, int]:
+        """(negative, zero, positive) pivots of the current factorisation (after setUp)."""
+        neg, zero, pos = self.ksp.getPC().getFactorMatrix().getInertia()
+        return int(neg), int(zero), int(pos)
 
     def solve(self, b, x) -> int:
         """x = A⁻¹ b (0 on the rows left out); returns PETSc's converged reason."""
