@@ -26,7 +26,7 @@ import numpy as np
 from mpi4py import MPI
 
 from . import __version__
-from .errors import LmeeError, NewtonDiverged, QualityCheckFailed
+from .errors import ElementInverted, LmeeError, NewtonDiverged, QualityCheckFailed
 from .result import RunResult, StepRecord
 from .spec.scene import SceneSpec
 
@@ -112,11 +112,17 @@ def solve_scene(spec: SceneSpec, scene, comm: MPI.Comm = MPI.COMM_WORLD, progres
             try:
                 st = advance(mech, history[-1], lam, history, min_increment=ld.min_increment,
                              max_cutbacks=ld.max_cutbacks, deadline=deadline)
-            except NewtonDiverged as exc:
+            except (NewtonDiverged, ElementInverted) as exc:
+                # the stepper left the last accepted state: say whether it was still stable
+                modes = mech.negative_modes() if "lam" in exc.context else None
+                if modes:
+                    exc.message += (f"; the last accepted state (λ = {exc.context['lam']:.6g}) "
+                                    f"is unstable: {modes} negative mode(s) of the constrained "
+                                    "tangent stiffness, so the path lost stability before this "
+                                    "point (a buckling neck crease, or cells too coarse to "
+                                    "follow it)")
+                    exc.context["negative_modes"] = modes
                 if stability["first_unstable_lambda"] is not None:
-                    exc.message += (f"; the equilibrium path had already lost stability at λ = "
-                                    f"{stability['first_unstable_lambda']:.6g} (see "
-                                    "checks.stability)")
                     exc.context["first_unstable_lambda"] = stability["first_unstable_lambda"]
                 raise
             modes = mech.negative_modes()
