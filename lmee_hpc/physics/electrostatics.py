@@ -160,7 +160,6 @@ class Electrostatics:
             raise ElementInverted(f"the deformed liquid metal folds (det F = {j_min:.3g} at an "
                                   "electrostatic quadrature point): refine the mesh at necks "
                                   "(mesh.neck_refinement) or lower lambda_max")
-        self.min_det_f = j_min
 
     def resistance(self) -> float:
         """Solve and return Ω̂ of the reduced model (V = 1, σ = 1); collective."""

@@ -9,8 +9,9 @@ with K the displacement stiffness (in the fluid-cavity model its rows of liquid-
 are identity rows, the mesh extension being solved afterwards with :func:`extension_solver`; the
 cluster pressures are eliminated outside, see :mod:`.mechanics`).
 
-``direct``: MUMPS LDLᵀ of the whole (symmetric) matrix (METIS ordering, null-pivot detection). Robust on every
-scene; memory and time grow like n^{4/3}–n² in 3D, so it is the choice up to a few 10⁵ dofs.
+``direct``: MUMPS LDLᵀ of the whole (symmetric) matrix (METIS ordering, null-pivot detection).
+Robust on every scene; memory and time grow like n^{4/3}–n² in 3D, so it is the choice up to a
+few 10⁵ dofs.
 
 ``iterative``: FGMRES on the monolithic matrix, right-preconditioned by PETSc's Schur-complement
 field split (upper factorisation)
@@ -120,22 +121,39 @@ class DirectSolver:
                 obj.destroy()
 
 
+class KrylovSolver:
+    """A plain PETSc Krylov solve with the given options (same interface as DirectSolver)."""
+
+    kind = "iterative"
+
+    def __init__(self, comm, prefix: str, settings: dict):
+        ksp = PETSc.KSP().create(comm)
+        ksp.setOptionsPrefix(prefix)
+        opts = PETSc.Options()
+        for key, value in settings.items():
+            opts[f"{prefix}{key}"] = value
+        ksp.setFromOptions()
+        self.ksp = ksp
+
+    def set_operator(self, A) -> None:
+        self.ksp.setOperators(A)
+
+    def solve(self, b, x) -> int:
+        self.ksp.solve(b, x)
+        return self.ksp.getConvergedReason()
+
+    def destroy(self) -> None:
+        self.ksp.destroy()
+
+
 def extension_solver(comm, prefix: str, kind: str):
-    """KSP for the LM mesh-extension block (SPD near the reference state): MUMPS LU with the
-    direct mechanics, CG + GAMG with the iterative one."""
-    ksp = PETSc.KSP().create(comm)
-    ksp.setOptionsPrefix(prefix)
-    opts = PETSc.Options()
+    """Solver of the LM mesh-extension block (the Hessian of the extension energy: symmetric,
+    positive definite near the reference state): MUMPS LDLᵀ with the direct mechanics, CG + GAMG
+    with the iterative one."""
     if kind == "direct":
-        settings = {"ksp_type": "preonly", "pc_type": "lu", "pc_factor_mat_solver_type": "mumps",
-                    "mat_mumps_icntl_7": 5, "mat_mumps_icntl_24": 1}
-    else:
-        settings = {"ksp_type": "cg", "pc_type": "gamg", "ksp_rtol": 1e-10, "ksp_atol": 1e-30,
-                    "ksp_max_it": 500}
-    for key, value in settings.items():
-        opts[f"{prefix}{key}"] = value
-    ksp.setFromOptions()
-    return ksp
+        return DirectSolver(comm, prefix)
+    return KrylovSolver(comm, prefix, {"ksp_type": "cg", "pc_type": "gamg", "ksp_rtol": 1e-10,
+                                       "ksp_atol": 1e-30, "ksp_max_it": 500})
 
 
 class BlockKrylov:

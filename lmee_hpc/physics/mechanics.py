@@ -48,6 +48,7 @@ failed factorisation abort the attempt.
 
 from __future__ import annotations
 
+import functools
 import time
 from dataclasses import dataclass
 
@@ -226,7 +227,7 @@ class Mechanics:
         self.krylov_iterations = 0  # linear iterations of the iterative solver, cumulative
         self.extension_iterations = 0  # Newton iterations of the LM extension, cumulative
         if self.cavity:
-            self._ext_ksp = linear.extension_solver(self.comm, options_prefix + "ext_", kind)
+            self._ext_solver = linear.extension_solver(self.comm, options_prefix + "ext_", kind)
         self.solver_options = {**self.linear.options, "quadrature_degree": quadrature_degree,
                                "newton_rtol": rtol, "newton_atol": atol, "newton_max_it": max_it,
                                "lm_model": self.model}
@@ -511,7 +512,8 @@ class Mechanics:
         return NewtonOutcome(False, self.max_it, r, "max_it")
 
     # -------------------------------------------------------------------------------- stability
-    def _constraint_count(self) -> int:
+    @functools.cached_property
+    def n_constraints(self) -> int:
         """Pressure unknowns that carry a constraint (not fixed by a BC), plus the clusters'."""
         owned = self.W.dofmap.index_map.size_local * self.W.dofmap.index_map_bs
         bc = np.unique(np.concatenate([b.dof_indices()[0] for b in self.bcs]))
@@ -548,11 +550,10 @@ class Mechanics:
             m = len(self._B)
             S = np.array([[self._B[i].dot(self._X[j]) for j in range(m)] for i in range(m)])
             neg += int(np.sum(np.linalg.eigvalsh(0.5 * (S + S.T)) > 0.0))
-        if not hasattr(self, "_n_constraints"):
-            self._n_constraints = self._constraint_count()
+        n_constraints = self.n_constraints
         self.timings["factorisation"] = (self.timings.get("factorisation", 0.0)
                                          + time.perf_counter() - t0)
-        return neg - self._n_constraints
+        return neg - n_constraints
 
     # -------------------------------------------------------------------- LM mesh extension
     #: smallest fraction of the boundary increment the extension's continuation may try
@@ -576,15 +577,14 @@ class Mechanics:
         fem.petsc.assemble_matrix(K, self._ext_jac)
         K.assemble()
         self._K_ii = K.createSubMatrix(self._ext_is, self._ext_is, submat=self._K_ii)
-        self._ext_ksp.setOperators(self._K_ii)
-        self._ext_ksp.setUp()
+        self._ext_solver.set_operator(self._K_ii)
+        self._ext_solver.ksp.setUp()
 
     def _ext_solve(self, rhs: np.ndarray) -> np.ndarray | None:
         """K_ii⁻¹ rhs on the owned LM-only rows, None if the solve failed."""
         b, x = self._K_ii.createVecs()
         b.array[:] = rhs
-        self._ext_ksp.solve(b, x)
-        out = x.array.copy() if self._ext_ksp.getConvergedReason() > 0 else None
+        out = x.array.copy() if self._ext_solver.solve(b, x) > 0 else None
         b.destroy(), x.destroy()
         if not self.comm.allreduce(out is not None and bool(np.all(np.isfinite(out))), op=MPI.LAND):
             return None
@@ -720,7 +720,7 @@ class Mechanics:
         for obj in (self.A, self.b, self.dw):
             obj.destroy()
         if self.cavity:
-            self._ext_ksp.destroy()
+            self._ext_solver.destroy()
             for obj in (self.K_ext, self._K_ii, self._ext_is, self._ext_full, self._ext_tmp,
                         self._ext_vec, *self._B, *self._X):
                 if obj is not None:
