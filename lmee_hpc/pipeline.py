@@ -104,7 +104,8 @@ def solve_scene(spec: SceneSpec, scene, comm: MPI.Comm = MPI.COMM_WORLD, progres
     lams = [1.0 + (ld.lambda_max - 1.0) * i / ld.steps for i in range(1, ld.steps + 1)]
     history = [1.0]
     pressure_ok = True
-    stability = {"checked": False, "first_unstable_lambda": None, "max_negative_modes": 0}
+    stability = {"checked": False, "first_unstable_lambda": None, "max_negative_modes": 0,
+                 "softest_mode": None}
     warnings: list[str] = []
     try:
         for i, lam in enumerate(lams if need_mechanics else []):
@@ -116,12 +117,13 @@ def solve_scene(spec: SceneSpec, scene, comm: MPI.Comm = MPI.COMM_WORLD, progres
                 # the stepper left the last accepted state: say whether it was still stable
                 modes = mech.negative_modes() if "lam" in exc.context else None
                 if modes:
+                    mode = _locate_mode(mech, scene)
                     exc.message += (f"; the last accepted state (λ = {exc.context['lam']:.6g}) "
                                     f"is unstable: {modes} negative mode(s) of the constrained "
                                     "tangent stiffness, so the path lost stability before this "
-                                    "point (a buckling neck crease, or cells too coarse to "
-                                    "follow it)")
+                                    f"point; its softest mode {mode['where']}")
                     exc.context["negative_modes"] = modes
+                    exc.context["softest_mode"] = mode
                 if stability["first_unstable_lambda"] is not None:
                     exc.context["first_unstable_lambda"] = stability["first_unstable_lambda"]
                 raise
@@ -131,11 +133,12 @@ def solve_scene(spec: SceneSpec, scene, comm: MPI.Comm = MPI.COMM_WORLD, progres
                 stability["max_negative_modes"] = max(stability["max_negative_modes"], modes)
                 if modes > 0 and stability["first_unstable_lambda"] is None:
                     stability["first_unstable_lambda"] = lam
+                    mode = stability["softest_mode"] = _locate_mode(mech, scene)
                     warnings.append(
                         f"the equilibrium path is unstable at λ = {lam:.6g} ({modes} negative "
                         "mode(s) of the constrained tangent stiffness, first seen at this "
                         "reported step): states from here on are equilibria a real sample would "
-                        "leave, e.g. by a buckling neck crease")
+                        f"leave; the softest mode {mode['where']}")
             omega_hat = es.resistance() / factor
             lm = mech.lm_state()
             stress_hat = mech.reaction() / area
@@ -205,6 +208,25 @@ def solve_scene(spec: SceneSpec, scene, comm: MPI.Comm = MPI.COMM_WORLD, progres
                 "resistance_bound": "Ω_h ≤ Ω (conforming energy: conductance over-estimated)"},
         fields=fields, warnings=warnings,
     )
+
+
+def _locate_mode(mech, scene) -> dict:
+    """:meth:`Mechanics.softest_mode` plus the nearest neck circle and a sentence saying where
+    the mode lives (lengths in R)."""
+    from .geometry.graph import nearest_neck
+    mode = mech.softest_mode()
+    at = ", ".join(f"{c + 0.0:.3f}" for c in np.round(mode["at"], 3))
+    where = f"is centred at ({at}) R, 90 % of it within {mode['r90']:.2f} R"
+    near = nearest_neck(mode["at"], scene.centres, scene.radii, scene.links)
+    if near is not None:
+        (i, j), dist = near
+        mode["neck"], mode["neck_distance"] = [i, j], dist
+        where += f", {dist:.2f} R from the neck circle of droplets {i} and {j}"
+        if dist <= max(mode["r90"], 0.1):
+            where += (": a mode of that sharp neck edge, whose onset depends on the cells "
+                      "there (mesh.neck_refinement)")
+    mode["where"] = where
+    return mode
 
 
 def _not_percolating(spec, scene, comm, timings, t_start) -> RunResult:

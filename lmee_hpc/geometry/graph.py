@@ -40,7 +40,7 @@ from scipy.spatial import cKDTree
 from .scene import PathStats
 
 __all__ = ["backbone", "backbone_fraction", "candidate_pairs", "coordination_number",
-           "face_contacts", "least_resistance_path", "link_resistance", "neck_radius",
+           "face_contacts", "least_resistance_path", "link_resistance", "nearest_neck", "neck_radius",
            "overlap_links", "path_stats", "spanning_cluster"]
 
 
@@ -277,3 +277,31 @@ def path_stats(centres: np.ndarray, radii: np.ndarray, links: np.ndarray, length
                      n_necks=len(nodes) - 1,
                      neck_radii=tuple(float(a) for a in np.atleast_1d(necks)),
                      backbone=tuple(int(i) for i in bb))
+
+
+def nearest_neck(point, centres: np.ndarray, radii: np.ndarray, links: np.ndarray):
+    """The neck circle nearest to ``point`` (all in R): ((i, j), distance), or None if no link
+    has a proper neck.
+
+    The neck of link (i, j) is the circle of radius a (:func:`neck_radius`) in the plane normal
+    to e = (cⱼ − cᵢ)/d at cᵢ + xᵢe; the distance of p from it is √(s² + (ρ − a)²), with s the
+    offset of p along e from that plane and ρ its distance from the axis.
+    """
+    links = np.asarray(links, dtype=np.int64).reshape(-1, 2)
+    if len(links) == 0:
+        return None
+    p = np.asarray(point, dtype=float)
+    ci, cj = centres[links[:, 0]], centres[links[:, 1]]
+    ri, rj = radii[links[:, 0]], radii[links[:, 1]]
+    d = np.linalg.norm(cj - ci, axis=1)
+    a = np.asarray(neck_radius(d, ri, rj), dtype=float).reshape(-1)
+    e = (cj - ci) / d[:, None]
+    xi = (d * d + ri * ri - rj * rj) / (2.0 * d)
+    q = p - (ci + xi[:, None] * e)
+    s = np.einsum("ij,ij->i", q, e)
+    rho = np.linalg.norm(q - s[:, None] * e, axis=1)
+    dist = np.where(a > 0, np.hypot(s, rho - a), np.inf)
+    k = int(np.argmin(dist))
+    if not np.isfinite(dist[k]):
+        return None
+    return (int(links[k, 0]), int(links[k, 1])), float(dist[k])

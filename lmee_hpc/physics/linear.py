@@ -6,8 +6,9 @@ The Newton system of the Taylor–Hood problem is the saddle point
     [ B   C  ] [dp] = [r_p],     C = 0 in the incompressible elastomer,
 
 with K the displacement stiffness (in the fluid-cavity model its rows of liquid-metal-only dofs
-are identity rows, the mesh extension being solved afterwards with :func:`extension_solver`; the
-cluster pressures are eliminated outside, see :mod:`.mechanics`).
+are identity rows, the mesh extension being solved afterwards with :func:`extension_solver`;
+both solvers leave those rows out of the system they solve; the cluster pressures are
+eliminated outside, see :mod:`.mechanics`).
 
 ``direct``: MUMPS LDLᵀ of the whole (symmetric) matrix (METIS ordering, null-pivot detection).
 Robust on every scene; memory and time grow like n^{4/3}–n² in 3D, so it is the choice up to a
@@ -163,35 +164,55 @@ class BlockKrylov:
         W: the mixed space (displacement = sub 0, pressures = subs 1…).
         pressure_forms: list of (sub index, measure, 1/μ_phase) — one per pressure field.
         rtol: Krylov relative tolerance.
+        keep: owned local rows to solve for (sorted); the others must be decoupled identity
+            rows with a zero right-hand side (the fluid-cavity model's LM-only nodes), whose
+            solution is 0. The Krylov solve then runs on the kept submatrix. Measured on a
+            random cube (L = 6 R, φ = 0.35, seed 0, h = 0.5 R; 214,409 dofs of which 99,537
+            LM-only rows), first two Newton corrections, one rank: 124 s against 149 s with
+            the identity rows in (FGMRES 434 against 337 iterations, each 40 % cheaper).
     """
 
     kind = "iterative"
 
     def __init__(self, W, bcs, pressure_forms, comm, prefix: str, rtol: float = 1e-8,
-                 max_it: int = 400):
+                 max_it: int = 400, keep: np.ndarray | None = None):
         self.comm = comm
         im = W.dofmap.index_map
         bs = W.dofmap.index_map_bs
         owned = im.size_local * bs
-        offset = im.local_range[0] * bs
+        # ``keep``: the owned rows solved for (sorted, local); the others are decoupled identity
+        # rows with zero right-hand side, left out as in DirectSolver. Rows are numbered in the
+        # kept submatrix, whose owned block on each rank is this rank's kept rows in order.
+        keep = np.arange(owned, dtype=np.int64) if keep is None else np.asarray(keep, np.int64)
+        self.keep = None
+        if len(keep) < owned or comm.allreduce(len(keep) < owned, op=MPI.LOR):
+            start = im.local_range[0] * bs
+            self.keep = PETSc.IS().createGeneral((keep + start).astype(PETSc.IntType), comm=comm)
+        offset = comm.scan(len(keep)) - len(keep)
+        position = np.full(owned, -1, dtype=np.int64)
+        position[keep] = np.arange(len(keep))
+        self._A = None
         V, to_W = W.sub(0).collapse()
         to_W = np.asarray(to_W, dtype=np.int64)
         sel = np.flatnonzero(to_W < owned)
+        sel = sel[position[to_W[sel]] >= 0]
         sel = sel[np.argsort(to_W[sel])]
-        u_rows = to_W[sel]
+        u_rows = position[to_W[sel]]
         p_rows = []
         for i, _, _ in pressure_forms:
             _, to_Q = W.sub(i).collapse()
             to_Q = np.asarray(to_Q, dtype=np.int64)
             p_rows.append(to_Q[to_Q < owned])
-        p_rows = np.sort(np.concatenate(p_rows))
+        p_full = np.sort(np.concatenate(p_rows))  # pressure rows are always kept
+        p_rows = position[p_full]
         self.is_u = PETSc.IS().createGeneral((u_rows + offset).astype(PETSc.IntType), comm=comm)
         # Nodal aggregation: GAMG groups the three components of a node when the index set
         # says so (measured: same iterations, half the time of a Newton correction).
         blocked = len(u_rows) % 3 == 0
         if blocked:
             blocked = bool(np.all(np.diff(u_rows.reshape(-1, 3), axis=1) == 1)
-                           and np.all(sel.reshape(-1, 3) % 3 == np.arange(3)))
+                           and np.all(sel.reshape(-1, 3) % 3 == np.arange(3))
+                           and np.all(sel.reshape(-1, 3) // 3 == (sel[::3] // 3)[:, None]))
         if comm.allreduce(blocked, op=MPI.LAND):
             self.is_u.setBlockSize(3)
         self.is_p = PETSc.IS().createGeneral((p_rows + offset).astype(PETSc.IntType), comm=comm)
@@ -213,7 +234,9 @@ class BlockKrylov:
         mform = fem.form(m)
         M = fem.petsc.assemble_matrix(mform, bcs, diagonal=0.0)
         M.assemble()
-        self.M = M.createSubMatrix(self.is_p, self.is_p)
+        self._is_p_full = PETSc.IS().createGeneral(
+            (p_full + im.local_range[0] * bs).astype(PETSc.IntType), comm=comm)
+        self.M = M.createSubMatrix(self._is_p_full, self._is_p_full)
         M.destroy()
         self.Sp = self.M.duplicate(copy=True)
 
@@ -241,6 +264,9 @@ class BlockKrylov:
         self.iterations = 0
 
     def set_operator(self, A) -> None:
+        if self.keep is not None:
+            self._A = A.createSubMatrix(self.keep, self.keep, submat=self._A)
+            A = self._A
         diag = A.getDiagonal()
         d_p = diag.getSubVector(self.is_p)
         self.M.copy(self.Sp, structure=PETSc.Mat.Structure.SAME_NONZERO_PATTERN)
@@ -251,12 +277,20 @@ class BlockKrylov:
         self.ksp.getPC().setFieldSplitSchurPreType(PETSc.PC.SchurPreType.USER, self.Sp)
 
     def solve(self, b, x) -> int:
-        """x ≈ A⁻¹ b to ``rtol``; returns PETSc's converged reason."""
-        self.ksp.solve(b, x)
+        """x ≈ A⁻¹ b to ``rtol`` (0 on the rows left out); returns PETSc's converged reason."""
+        if self.keep is None:
+            self.ksp.solve(b, x)
+            return self.ksp.getConvergedReason()
+        x.set(0.0)
+        b_k, x_k = b.getSubVector(self.keep), x.getSubVector(self.keep)
+        self.ksp.solve(b_k, x_k)
+        b.restoreSubVector(self.keep, b_k)
+        x.restoreSubVector(self.keep, x_k)
         return self.ksp.getConvergedReason()
 
     def destroy(self) -> None:
-        for obj in (self.ksp, self.M, self.Sp, self.is_u, self.is_p, self.nullspace):
+        for obj in (self.ksp, self.M, self.Sp, self.is_u, self.is_p, self.nullspace, self._A,
+                    self.keep, self._is_p_full):
             if obj is not None:
                 obj.destroy()
 

@@ -208,10 +208,10 @@ class Mechanics:
         if self.cavity:
             self._setup_cavity(plain)
         kind = linear.choose(linear_solver, self.dofs)
+        owned = self.W.dofmap.index_map.size_local * self.W.dofmap.index_map_bs
         if kind == "direct":
             keep = None
             if self.cavity:  # the LM-only rows are identity rows: left out of the factorisation
-                owned = self.W.dofmap.index_map.size_local * self.W.dofmap.index_map_bs
                 rows = np.setdiff1d(np.arange(owned, dtype=np.int64), self.ext_rows)
                 start = self.A.getOwnershipRange()[0]
                 keep = PETSc.IS().createGeneral((rows + start).astype(PETSc.IntType),
@@ -221,8 +221,21 @@ class Mechanics:
             pressures = [(1, dx_el, 1.0)]
             if self.model == "soft_solid":
                 pressures.append((2, dx_lm, 1.0 / lm_ratio))
+            keep = None
+            if self.cavity:
+                # the nodes whose three rows are all LM-only identity rows are left out; a node
+                # with a constrained component keeps all three (GAMG aggregates whole nodes)
+                out = np.zeros(owned, dtype=bool)
+                out[self.ext_rows] = True
+                _, to_W = self.W.sub(0).collapse()
+                to_W = np.asarray(to_W, dtype=np.int64)
+                nodes = to_W[: len(to_W) // 3 * 3].reshape(-1, 3)
+                nodes = nodes[np.all(nodes < owned, axis=1)]
+                partial = nodes[out[nodes].any(axis=1) & ~out[nodes].all(axis=1)]
+                out[partial.ravel()] = False
+                keep = np.flatnonzero(~out)
             self.linear = linear.BlockKrylov(self.W, self.bcs, pressures, self.comm,
-                                             options_prefix, rtol=krylov_rtol)
+                                             options_prefix, rtol=krylov_rtol, keep=keep)
         self.ksp = self.linear.ksp
         self.krylov_iterations = 0  # linear iterations of the iterative solver, cumulative
         self.extension_iterations = 0  # Newton iterations of the LM extension, cumulative
@@ -554,6 +567,71 @@ class Mechanics:
         self.timings["factorisation"] = (self.timings.get("factorisation", 0.0)
                                          + time.perf_counter() - t0)
         return neg - n_constraints
+
+    #: inverse iterations of :meth:`softest_mode`
+    MODE_ITERATIONS = 40
+
+    def softest_mode(self) -> dict:
+        """Where the softest mode of the current equilibrium lives (collective; call right
+        after :meth:`negative_modes`, whose factorisation and cavity solves it reuses).
+
+        Inverse iteration zₖ₊₁ = K⁻¹ M zₖ on the constrained tangent K (incompressibility and
+        cavity volumes as in :meth:`negative_modes`), M the identity on the free displacement
+        rows: it converges to the eigenvalue θ of smallest |θ|, the mode that has just crossed
+        zero at the first unstable state and the near-null direction where Newton stalls.
+        Returned, lengths in R: ``theta`` (θ/μ after the iterations), ``at`` (the node of
+        largest |z|) and ``r90`` (radius about it holding 90 % of Σ|z|², from a histogram with
+        bins of 2 % of the box size). On the reference chain (k = 1.7, n = 4, h = 0.3 R,
+        λ = 1.65): θ = 1.3e-3, the node on the neck circle between the last two droplets,
+        91 % of the mode within 0.1 R of that circle.
+        """
+        owned = self.W.dofmap.index_map.size_local * self.W.dofmap.index_map_bs
+        V, to_W = self.W.sub(0).collapse()
+        to_W = np.asarray(to_W, dtype=np.int64)
+        free = np.zeros(owned)
+        u_owned = to_W[to_W < owned]
+        free[u_owned] = 1.0
+        free[self._bc_owned] = 0.0
+        if self.cavity:
+            free[self.ext_rows] = 0.0
+        A = self.A
+        b, z, Az = A.createVecLeft(), A.createVecLeft(), A.createVecLeft()
+        start = A.getOwnershipRange()[0]
+        b.array[:] = free * np.random.default_rng(start).standard_normal(owned)
+        m = len(self._B) if self.cavity else 0
+        S = np.array([[self._B[i].dot(self._X[j]) for j in range(m)] for i in range(m)])
+        theta = 0.0
+        for _ in range(self.MODE_ITERATIONS):
+            self.linear.solve(b, z)
+            if m:  # stay on the cavity-volume constraints: z − X S⁻¹ Bᵀz
+                c = np.linalg.solve(S, np.array([Bc.dot(z) for Bc in self._B]))
+                for Xc, d in zip(self._X, c):
+                    z.axpy(-d, Xc)
+            b.array[:] = free * z.array
+            nrm = b.norm()
+            z.scale(1.0 / nrm)
+            b.scale(1.0 / nrm)
+            A.mult(z, Az)
+            theta = z.dot(Az)
+        # amplitude per owned node (|z|² over its components)
+        x = V.tabulate_dof_coordinates()
+        sel = np.flatnonzero(to_W < owned)
+        amp = np.zeros(len(x))
+        np.add.at(amp, sel // 3, (free[to_W[sel]] * z.array[to_W[sel]]) ** 2)
+        n_owned = V.dofmap.index_map.size_local
+        amp, x = amp[:n_owned], x[:n_owned]
+        k = int(np.argmax(amp)) if len(amp) else 0
+        best = (float(amp[k]) if len(amp) else -1.0, self.comm.rank)
+        peak, owner = self.comm.allreduce(best, op=MPI.MAXLOC)
+        at = self.comm.bcast(x[k] if self.comm.rank == owner else None, root=owner)
+        size = float(np.linalg.norm(self.ms.box_hi - self.ms.box_lo))
+        edges = np.linspace(0.0, size, 51)
+        hist = np.histogram(np.linalg.norm(x - at, axis=1), edges, weights=amp)[0]
+        hist = self.comm.allreduce(hist, op=MPI.SUM)
+        cum = np.cumsum(hist) / max(hist.sum(), 1e-300)
+        r90 = float(edges[1:][np.searchsorted(cum, 0.9)])
+        b.destroy(), z.destroy(), Az.destroy()
+        return {"theta": float(theta), "at": [float(c) for c in at], "r90": r90}
 
     # -------------------------------------------------------------------- LM mesh extension
     #: smallest fraction of the boundary increment the extension's continuation may try

@@ -108,3 +108,20 @@ def test_path_prefers_thick_necks():
 def test_path_none_without_contact():
     c = np.array([[0, 0, 0], [1.5, 0, 0]])
     assert path_stats(c, np.ones(2), overlap_links(c, np.ones(2)), 5.0) is None
+
+
+def test_nearest_neck_distance_to_the_circle():
+    """Spheres of radius 1 at x = 0 and 1.7 (k = 1.7): neck circle of radius a = √(1 − 0.85²)
+    in the plane x = 0.85. A point on it is at distance 0, the neck centre at distance a, a
+    point 0.3 out of the plane above the circle at 0.3; a third droplet with no neck is ignored."""
+    from lmee_hpc.geometry.graph import nearest_neck
+
+    centres = np.array([[0.0, 0.0, 0.0], [1.7, 0.0, 0.0], [9.0, 0.0, 0.0]])
+    radii = np.ones(3)
+    links = np.array([[0, 1], [1, 2]])
+    a = np.sqrt(1.0 - 0.85 ** 2)
+    on = [0.85, a * np.cos(0.4), a * np.sin(0.4)]
+    assert nearest_neck(on, centres, radii, links) == ((0, 1), pytest.approx(0.0, abs=1e-12))
+    assert nearest_neck([0.85, 0.0, 0.0], centres, radii, links)[1] == pytest.approx(a)
+    assert nearest_neck([1.15, 0.0, a], centres, radii, links)[1] == pytest.approx(0.3)
+    assert nearest_neck([0.0, 0.0, 0.0], centres, radii, links[1:]) is None

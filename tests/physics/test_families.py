@@ -58,16 +58,19 @@ def test_linear_chains_below_pouillet():
         assert r.dR_at_lambda_max < 1.3 ** 2 - 1.0, k
 
 
-@pytest.mark.xfail(strict=True, reason="measured: k = 1.9 gives ΔΩ/Ω0 = 0.793 > λ² − 1 at "
-                   "λ = 1.3 (h = 0.4 R) and the sequence is not monotone in k (0.674, 0.663, "
-                   "0.663, 0.793); open question on the solver issue")
+@pytest.mark.xfail(strict=True, reason="measured: k = 1.9 gives ΔΩ/Ω0 = 0.780 > λ² − 1 at "
+                   "λ = 1.3 (h = 0.4 R; k = 1.2, 1.5, 1.7: 0.674, 0.662, 0.661), and already "
+                   "0.229 > 0.21 at λ = 1.1 on a stable state, growing under neck refinement; "
+                   "open question on the solver issue")
 def test_linear_chains_decrease_with_k():
-    """The issue's expectation. Measured at λ = 1.3, h = 0.4 R: k = 1.2, 1.5, 1.7, 1.9 give
-    0.674, 0.663, 0.663, 0.793. Refining only the k = 1.9 neck (neck_refinement 0.5, 0.25,
-    0.125: neck cells 0.2, 0.1, 0.05 R for a neck of radius 0.31 R) gives 0.793, 0.779, 0.839 —
-    above λ² − 1 = 0.69 at every level: the thin neck pinches as the droplets are pulled apart,
-    faster than the Pouillet thinning of a wire. Kept as a strict xfail so that a change that
-    makes it pass is noticed."""
+    """The issue's expectation. Measured at λ = 1.3, h = 0.4 R (2026-12-14, Debian 12):
+    k = 1.2, 1.5, 1.7, 1.9 give 0.6739, 0.6619, 0.6610, 0.7797 (λ² − 1 = 0.69). The first three
+    are stable equilibria at every step; the k = 1.9 chain is unstable from λ = 1.3 (6 negative
+    modes, the softest on a neck circle). Its excess over Pouillet is not that instability: at
+    λ = 1.1, on stable states, it gives 0.2293, 0.2326, 0.2370 with neck cells of 0.16, 0.10,
+    0.05 R (neck radius 0.31 R; λ² − 1 = 0.21), Ω0·σR rising 3.443 → 3.468 → 3.481 as the
+    energy bound says it must: the constriction-dominated chain thins at its neck faster than a
+    wire. Kept as a strict xfail so that a change that makes it pass is noticed."""
     values = []
     for k in (1.2, 1.5, 1.7, 1.9):
         r = run_scene(spec({"family": "linear", "n": 2, "k": k}, lambda_max=1.3, steps=3, h=0.4))
