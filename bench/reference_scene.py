@@ -1,6 +1,6 @@
 """Solver cost of the reference scene, stage by stage.
 
-    .venv/bin/python bench/reference_scene.py [--h H] [--steps N] [--lambda-max L]
+    .venv/bin/python bench/reference_scene.py [--h H] [--steps N] [--lambda-max L] [--fillet RHO]
     mpirun -n 2 .venv/bin/python bench/reference_scene.py       # same scene on 2 ranks
 
 Reference scene: linear chain, k = 1.7, n = 4 links (five droplets), fluid-cavity liquid metal,
@@ -37,11 +37,13 @@ STAGES = ("geometry", "mesh", "forms", "assembly", "factorisation", "solve", "ex
           "io", "total")
 
 
-def scene_spec(h: float | None, steps: int, lambda_max: float) -> SceneSpec:
+def scene_spec(h: float | None, steps: int, lambda_max: float, fillet: float = 0.0) -> SceneSpec:
     data = {"geometry": {"family": "linear", "k": 1.7, "n": 4},
-            "loading": {"lambda_max": lambda_max, "steps": steps}}
+            "loading": {"lambda_max": lambda_max, "steps": steps}, "mesh": {}}
     if h is not None:
-        data["mesh"] = {"h": h}
+        data["mesh"]["h"] = h
+    if fillet:
+        data["mesh"]["neck_fillet"] = fillet
     return SceneSpec.model_validate(data)
 
 
@@ -109,14 +111,18 @@ def main(argv=None) -> int:
                     help="element size at the LM surface, in R (default: the spec default)")
     ap.add_argument("--steps", type=int, default=10, help="load steps (default 10)")
     ap.add_argument("--lambda-max", type=float, default=2.0, help="final stretch (default 2)")
+    ap.add_argument("--fillet", type=float, default=0.0,
+                    help="mesh.neck_fillet: radius of the rounded neck edges, in R (default 0: "
+                         "sharp necks)")
     args = ap.parse_args(argv)
     comm = MPI.COMM_WORLD
     say = (lambda s: print(s, flush=True)) if comm.rank == 0 else (lambda s: None)
 
-    spec = scene_spec(args.h, args.steps, args.lambda_max)
+    spec = scene_spec(args.h, args.steps, args.lambda_max, args.fillet)
     import dolfinx
     say(f"reference scene: linear k = 1.7, n = 4, λ 1 → {args.lambda_max:g} in {args.steps} "
-        f"steps, h = {spec.mesh.h:g} R, h_far = {spec.mesh.h_far:g} R, "
+        f"steps, h = {spec.mesh.h:g} R, h_far = {spec.mesh.h_far:g} R, neck fillet "
+        f"{spec.mesh.neck_fillet:g} R, "
         f"{spec.material.lm_model}; {comm.size} rank(s), DOLFINx {dolfinx.__version__}, "
         f"Python {platform.python_version()}, OPENBLAS_NUM_THREADS="
         f"{os.environ.get('OPENBLAS_NUM_THREADS')}")

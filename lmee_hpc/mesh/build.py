@@ -31,7 +31,7 @@ from ..errors import MeshFailed
 from ..geometry.scene import Scene
 from ..spec.scene import MeshOptions
 from . import tags as T
-from .lm import CLEARANCE_OK, SEAM_OK, fuse_cluster, sphere_frames
+from .lm import CLEARANCE_OK, SEAM_OK, fillet_necks, fuse_cluster, sphere_frames
 
 #: relative tolerance of the CAD volume checks (OCC's mass properties are accurate to ~1e-9).
 CAD_VOLUME_RTOL = 1e-6
@@ -93,14 +93,71 @@ def _clusters(scene: Scene) -> list[list[int]]:
     return [list(np.flatnonzero(label == c)) for c in range(ncomp)]
 
 
-def _analytic_lm_volume(scene: Scene, lo, hi, cluster: list[int] | None = None) -> float:
+def _analytic_lm_volume(scene: Scene, lo, hi, cluster: list[int] | None = None,
+                        fillet: float = 0.0) -> float:
     if scene.cylinder_radius is not None:
         r = scene.cylinder_radius
         frac = 1.0 / 2 ** sum(1 for a in (1, 2) if lo[a] >= 0.0)  # mirror cuts through the axis
         return math.pi * r * r * (hi[0] - lo[0]) * frac
     from ..geometry.volume import union_volume
     idx = slice(None) if cluster is None else cluster
-    return float(union_volume(scene.centres[idx], scene.radii[idx], lo, hi))
+    return (float(union_volume(scene.centres[idx], scene.radii[idx], lo, hi))
+            + _fillet_volume(scene, lo, hi, fillet))
+
+
+def _fillet_volume(scene: Scene, lo, hi, rho: float) -> float:
+    """Volume the neck fillets add inside the (reduced) box, R³.
+
+    A ring that stays clear of every box face counts whole; a ring cut by a mirror plane that
+    contains its link's axis counts half per such plane. Any other cut (a ring through an end or
+    lateral face, or a mirror plane across its axis) is refused: its clipped volume has no
+    closed form here.
+
+    Raises:
+        MeshFailed: a fillet ring crosses the box other than along a mirror plane through its
+            axis, or comes near a third droplet (check "fillet").
+    """
+    from ..geometry.fillet import neck_fillet, ring_extent
+    if rho <= 0.0:
+        return 0.0
+    total = 0.0
+    tol = 1e-9
+    for i, j in np.asarray(scene.links).reshape(-1, 2):
+        ci, cj = scene.centres[i], scene.centres[j]
+        d = float(np.linalg.norm(cj - ci))
+        fil = neck_fillet(d, float(scene.radii[i]), float(scene.radii[j]), rho)
+        if fil is None:
+            continue
+        r_lo, r_hi = ring_extent(ci, cj, fil)
+        share = 1.0
+        for axis in range(3):
+            if r_lo[axis] >= lo[axis] - tol and r_hi[axis] <= hi[axis] + tol:
+                continue
+            on_mirror = (axis > 0 and lo[axis] == 0.0 and abs(ci[axis]) < tol
+                         and abs(cj[axis]) < tol and r_hi[axis] <= hi[axis] + tol)
+            if not on_mirror:
+                raise MeshFailed(f"mesh.neck_fillet = {rho} R: the fillet of the neck of droplets "
+                                 f"{i} and {j} crosses the box face normal to "
+                                 f"{'xyz'[axis]}; only necks clear of the box (or cut along "
+                                 "their axis by a mirror plane) can be rounded", check="fillet")
+            share *= 0.5
+        # the ring (within r_f + ρ of the link axis, over the axial span of its tangent points)
+        # must stay clear of every other droplet
+        e = (cj - ci) / d
+        for k in range(len(scene.radii)):
+            if k in (i, j):
+                continue
+            q = scene.centres[k] - ci
+            s_ax = float(q @ e)
+            rad = float(np.linalg.norm(q - s_ax * e))
+            ds = max(fil.s_ti - s_ax, s_ax - fil.s_tj, 0.0)
+            dr = max(rad - fil.r_f, 0.0)
+            if math.hypot(ds, dr) < scene.radii[k]:
+                raise MeshFailed(f"mesh.neck_fillet = {rho} R: the fillet of the neck of droplets "
+                                 f"{i} and {j} would reach droplet {k}; lower neck_fillet",
+                                 check="fillet")
+        total += share * fil.volume
+    return total
 
 
 def _mesh_sizes(gmsh, scene: Scene, opts: MeshOptions, interface_surfaces: list[int]):
@@ -167,6 +224,9 @@ def _build_model(gmsh, scene: Scene, opts: MeshOptions, lo, hi, stages: dict, in
         info["fuse_retries"] = 0
         for members in clusters:
             dimtags, retries = fuse_cluster(occ, scene.centres, scene.radii, members, frames)
+            if opts.neck_fillet > 0.0:
+                dimtags = fillet_necks(occ, dimtags, scene.centres, scene.radii, scene.links,
+                                       opts.neck_fillet)
             lm_inputs += dimtags
             info["fuse_retries"] += retries
         expected_clusters = clusters
@@ -191,10 +251,11 @@ def _build_model(gmsh, scene: Scene, opts: MeshOptions, lo, hi, stages: dict, in
         raise MeshFailed(f"CAD fragments do not fill the box: {total:.9g} vs {box_vol:.9g} (R³)",
                          check="box volume")
     v_lm_cad = sum(mass[t] for t in lm_vols)
-    v_lm_exact = _analytic_lm_volume(scene, lo, hi)
+    v_lm_exact = _analytic_lm_volume(scene, lo, hi, fillet=opts.neck_fillet)
     if abs(v_lm_cad - v_lm_exact) > 1e-5 * v_lm_exact:
-        raise MeshFailed(f"liquid-metal CAD volume {v_lm_cad:.9g} differs from the analytic union "
-                         f"{v_lm_exact:.9g} (R³): a boolean lost or added a piece",
+        what = " plus neck fillets" if opts.neck_fillet > 0.0 else ""
+        raise MeshFailed(f"liquid-metal CAD volume {v_lm_cad:.9g} differs from the analytic union"
+                         f"{what} {v_lm_exact:.9g} (R³): a boolean lost or added a piece",
                          check="LM volume")
     if len(lm_vols) != len(expected_clusters):
         raise MeshFailed(f"{len(lm_vols)} liquid-metal volumes after the booleans, expected "
@@ -209,7 +270,8 @@ def _build_model(gmsh, scene: Scene, opts: MeshOptions, lo, hi, stages: dict, in
     # Facets, classified by position and by the volumes on either side.
     lm_set = set(lm_vols)
     groups: dict[int, list[int]] = {}
-    eps = 1e-7 * max(1.0, float(np.max(np.abs(hi - lo))))
+    # OCC widens bounding boxes by its edge tolerances (~1e-5 R on the filleted necks' curves)
+    eps = 1e-5 * max(1.0, float(np.max(np.abs(hi - lo))))
     interface = []
     for _, s in gmsh.model.getEntities(2):
         up, _ = gmsh.model.getAdjacencies(2, s)

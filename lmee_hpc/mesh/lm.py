@@ -351,3 +351,46 @@ def fuse_cluster(occ, centres: np.ndarray, radii: np.ndarray, members: list[int]
     while len(parts) > 1:
         parts = [fuser.fuse(parts[k:k + BATCH]) for k in range(0, len(parts), BATCH)]
     return parts[0].dimtags, fuser.retries
+
+
+def fillet_necks(occ, dimtags: list[tuple[int, int]], centres: np.ndarray, radii: np.ndarray,
+                 links: np.ndarray, rho: float) -> list[tuple[int, int]]:
+    """Round the neck edges of a fused cluster with fillets of radius ``rho``
+    (:mod:`lmee_hpc.geometry.fillet`); returns the new dim-tags.
+
+    A neck edge is a curve of the solid whose points (sampled at five parameters) all lie on
+    the neck circle of one of ``links`` to 1e-6 R; gmsh may split a circle at a seam, so one
+    neck can be several curves.
+
+    Raises:
+        MeshFailed: OCC could not fillet (check "fillet").
+    """
+    import gmsh
+
+    from ..geometry.graph import nearest_neck
+
+    occ.synchronize()
+    volumes = [t for d, t in dimtags if d == 3]
+    curves = set()
+    surfaces = gmsh.model.getBoundary([(3, v) for v in volumes], combined=False, oriented=False)
+    for d, c in gmsh.model.getBoundary(surfaces, combined=False, oriented=False):
+        if d != 1 or c in curves:
+            continue
+        lo, hi = gmsh.model.getParametrizationBounds(1, abs(c))
+        ts = np.linspace(lo[0], hi[0], 5)
+        points = np.reshape(gmsh.model.getValue(1, abs(c), list(ts)), (-1, 3))
+        near = [nearest_neck(p, centres, radii, links) for p in points]
+        if all(n is not None and n[1] < 1e-6 for n in near) and len({n[0] for n in near}) == 1:
+            curves.add(abs(c))
+    if not curves:
+        return dimtags
+    try:
+        out = occ.fillet(volumes, sorted(curves), [float(rho)], removeVolume=True)
+    except Exception as exc:  # OCC reports a failed fillet as a generic exception
+        raise MeshFailed(f"OpenCASCADE could not fillet the necks with mesh.neck_fillet = "
+                         f"{rho} R: {exc}", check="fillet") from exc
+    occ.synchronize()
+    if not out:
+        raise MeshFailed(f"OpenCASCADE returned nothing for the neck fillet of radius {rho} R",
+                         check="fillet")
+    return [(d, t) for d, t in out if d == 3]

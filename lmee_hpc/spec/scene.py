@@ -204,6 +204,12 @@ class MeshOptions(Strict):
     neck_refinement: float = Field(0.5, gt=0, le=1,
                                    description="element size at necks as a fraction of h (also "
                                                "capped at half the neck radius)")
+    neck_fillet: float = Field(
+        0.0, ge=0, le=0.5,
+        description="radius ρ of a fillet rounding every neck edge, in R (0: the sharp union of "
+                    "spheres; > 0 replaces the re-entrant edge, on which the path otherwise loses "
+                    "stability at large stretch, by a smooth ring; the LM volume checks include "
+                    "the fillets)")
     symmetry: Literal["auto", "none"] = Field(
         "auto", description="'auto': mesh only the irreducible part of mirror-symmetric scenes")
     order: int = Field(1, ge=1, le=2, description="geometric order of the mesh (1: straight tets)")
