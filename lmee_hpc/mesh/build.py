@@ -108,14 +108,13 @@ def _analytic_lm_volume(scene: Scene, lo, hi, cluster: list[int] | None = None,
 def _fillet_volume(scene: Scene, lo, hi, rho: float) -> float:
     """Volume the neck fillets add inside the (reduced) box, R³.
 
-    A ring that stays clear of every box face counts whole; a ring cut by a mirror plane that
-    contains its link's axis counts half per such plane. Any other cut (a ring through an end or
-    lateral face, or a mirror plane across its axis) is refused: its clipped volume has no
-    closed form here.
+    A ring that stays clear of every box face counts whole. A face that cuts it along one of its
+    symmetry planes (a plane through the link's axis, or the neck plane of two equal droplets)
+    halves it; any other cut is refused: its clipped volume has no closed form here.
 
     Raises:
-        MeshFailed: a fillet ring crosses the box other than along a mirror plane through its
-            axis, or comes near a third droplet (check "fillet").
+        MeshFailed: a fillet ring is cut by a box face off its symmetry planes, or comes near a
+            third droplet (check "fillet").
     """
     from ..geometry.fillet import neck_fillet, ring_extent
     if rho <= 0.0:
@@ -129,21 +128,26 @@ def _fillet_volume(scene: Scene, lo, hi, rho: float) -> float:
         if fil is None:
             continue
         r_lo, r_hi = ring_extent(ci, cj, fil)
+        e = (cj - ci) / d
         share = 1.0
         for axis in range(3):
-            if r_lo[axis] >= lo[axis] - tol and r_hi[axis] <= hi[axis] + tol:
-                continue
-            on_mirror = (axis > 0 and lo[axis] == 0.0 and abs(ci[axis]) < tol
-                         and abs(cj[axis]) < tol and r_hi[axis] <= hi[axis] + tol)
-            if not on_mirror:
-                raise MeshFailed(f"mesh.neck_fillet = {rho} R: the fillet of the neck of droplets "
-                                 f"{i} and {j} crosses the box face normal to "
-                                 f"{'xyz'[axis]}; only necks clear of the box (or cut along "
-                                 "their axis by a mirror plane) can be rounded", check="fillet")
-            share *= 0.5
-        # the ring (within r_f + ρ of the link axis, over the axial span of its tangent points)
+            for plane in (lo[axis], hi[axis]):
+                if not (r_lo[axis] < plane - tol and r_hi[axis] > plane + tol):
+                    continue  # the ring does not cross this face
+                along_axis = abs(ci[axis] - plane) < tol and abs(cj[axis] - plane) < tol
+                neck_plane = (abs(scene.radii[i] - scene.radii[j]) < tol
+                              and abs(abs(e[axis]) - 1.0) < tol
+                              and abs(0.5 * (ci[axis] + cj[axis]) - plane) < tol)
+                if not (along_axis or neck_plane):
+                    raise MeshFailed(
+                        f"mesh.neck_fillet = {rho} R: the fillet of the neck of droplets {i} and "
+                        f"{j} crosses the box face {'xyz'[axis]} = {plane:g} off its symmetry "
+                        "planes; only necks clear of the box, or cut by a face through their "
+                        "axis or along their (equal-radius) neck plane, can be rounded",
+                        check="fillet")
+                share *= 0.5  # a symmetry plane of the ring cuts it in half
+        # the ring (within r_f of the link axis, over the axial span of its tangent points)
         # must stay clear of every other droplet
-        e = (cj - ci) / d
         for k in range(len(scene.radii)):
             if k in (i, j):
                 continue
@@ -253,9 +257,14 @@ def _build_model(gmsh, scene: Scene, opts: MeshOptions, lo, hi, stages: dict, in
     v_lm_cad = sum(mass[t] for t in lm_vols)
     v_lm_exact = _analytic_lm_volume(scene, lo, hi, fillet=opts.neck_fillet)
     if abs(v_lm_cad - v_lm_exact) > 1e-5 * v_lm_exact:
-        what = " plus neck fillets" if opts.neck_fillet > 0.0 else ""
-        raise MeshFailed(f"liquid-metal CAD volume {v_lm_cad:.9g} differs from the analytic union"
-                         f"{what} {v_lm_exact:.9g} (R³): a boolean lost or added a piece",
+        if opts.neck_fillet > 0.0:
+            raise MeshFailed(f"liquid-metal CAD volume {v_lm_cad:.9g} differs from the analytic "
+                             f"union plus neck fillets {v_lm_exact:.9g} (R³): OCC's fillets do not "
+                             "form the separate rings assumed (fillets that meet at a junction "
+                             "of necks are not supported); lower or drop mesh.neck_fillet",
+                             check="LM volume")
+        raise MeshFailed(f"liquid-metal CAD volume {v_lm_cad:.9g} differs from the analytic union "
+                         f"{v_lm_exact:.9g} (R³): a boolean lost or added a piece",
                          check="LM volume")
     if len(lm_vols) != len(expected_clusters):
         raise MeshFailed(f"{len(lm_vols)} liquid-metal volumes after the booleans, expected "

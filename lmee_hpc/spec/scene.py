@@ -214,6 +214,15 @@ class MeshOptions(Strict):
         "auto", description="'auto': mesh only the irreducible part of mirror-symmetric scenes")
     order: int = Field(1, ge=1, le=2, description="geometric order of the mesh (1: straight tets)")
 
+    @model_serializer(mode="wrap")
+    def _omit_sharp_necks(self, handler):
+        # Left out at its default (sharp necks), so the canonical JSON and the id of every run
+        # without fillets is what it was before this option existed.
+        d = handler(self)
+        if isinstance(d, dict) and d.get("neck_fillet") == 0.0:
+            d.pop("neck_fillet")
+        return d
+
 
 class SolverOptions(Strict):
     mechanics: Literal["auto", "direct", "iterative"] = Field(

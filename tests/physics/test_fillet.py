@@ -56,12 +56,25 @@ def test_rounded_chain_runs_to_stretch_two_on_a_stable_path():
     assert r.dR_at_lambda_max < 3.0
 
 
-def test_fillet_that_crosses_an_end_face_is_refused():
-    """A rectangular lattice has necks in the end faces: their rings would be cut by the box,
-    which has no closed form here, so meshing fails with the link named."""
+def test_fillet_cut_by_an_end_face_off_its_symmetry_planes_is_refused():
+    """A steep sawtooth (θ = 85°) has a neck whose ring the end face x = 0 cuts obliquely: that
+    clipped volume has no closed form here, so meshing fails naming the link and the face."""
+    from lmee_hpc.geometry import build_scene
+    from lmee_hpc.mesh import build_mesh
+
+    s = spec({"family": "sawtooth", "n": 2, "theta": 85.0}, mesh={"neck_fillet": 0.1})
+    with pytest.raises(MeshFailed, match=r"neck_fillet = 0.1 R: the fillet of the neck of "
+                                         r"droplets 0 and 1 crosses the box face x = 0"):
+        build_mesh(build_scene(s.geometry), s.mesh, MPI.COMM_SELF)
+
+
+def test_rectangular_lattice_necks_in_the_end_faces_are_halved():
+    """The rectangular lattice has links inside the end faces; a face through a link's axis
+    cuts its ring in half, which the CAD check confirms (the mesher raises otherwise)."""
     from lmee_hpc.geometry import build_scene
     from lmee_hpc.mesh import build_mesh
 
     s = spec({"family": "rectangular", "m": 1, "p": 1}, mesh={"neck_fillet": 0.1})
-    with pytest.raises(MeshFailed, match="neck_fillet = 0.1 R: the fillet of the neck of droplets"):
-        build_mesh(build_scene(s.geometry), s.mesh, MPI.COMM_SELF)
+    ms = build_mesh(build_scene(s.geometry), s.mesh, MPI.COMM_SELF)
+    v = ms.volumes
+    assert v["lm_cad"] == pytest.approx(v["lm_exact"], rel=1e-6)
