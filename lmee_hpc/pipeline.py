@@ -213,18 +213,23 @@ def solve_scene(spec: SceneSpec, scene, comm: MPI.Comm = MPI.COMM_WORLD, progres
 def _locate_mode(mech, scene) -> dict:
     """:meth:`Mechanics.softest_mode` plus the nearest neck circle and a sentence saying where
     the mode lives (lengths in R)."""
-    from .geometry.graph import nearest_neck
-    mode = mech.softest_mode()
+    from .geometry.graph import nearest_neck, neck_distance
+    mode = mech.softest_mode(
+        lambda x: neck_distance(x, scene.centres, scene.radii, scene.links))
     at = ", ".join(f"{c + 0.0:.3f}" for c in np.round(mode["at"], 3))
-    where = f"is centred at ({at}) R, 90 % of it within {mode['r90']:.2f} R"
+    where = f"peaks at ({at}) R"
     near = nearest_neck(mode["at"], scene.centres, scene.radii, scene.links)
     if near is not None:
         (i, j), dist = near
         mode["neck"], mode["neck_distance"] = [i, j], dist
-        where += f", {dist:.2f} R from the neck circle of droplets {i} and {j}"
-        if dist <= max(mode["r90"], 0.1):
-            where += (": a mode of that sharp neck edge, whose onset depends on the cells "
-                      "there (mesh.neck_refinement)")
+        share = mode["near_necks"]
+        where += (f", {dist:.2f} R from the neck circle of droplets {i} and {j}, with "
+                  f"{share:.0%} of it within {mech.NECK_BAND} R of neck circles")
+        if share >= 0.5:
+            where += (": a mode of the sharp neck edges, whose onset depends on the cells "
+                      "there; rounded necks (mesh.neck_fillet) remove that edge")
+    else:
+        where += f", 90 % of it within {mode['r90']:.2f} R"
     mode["where"] = where
     return mode
 

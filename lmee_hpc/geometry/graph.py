@@ -40,7 +40,8 @@ from scipy.spatial import cKDTree
 from .scene import PathStats
 
 __all__ = ["backbone", "backbone_fraction", "candidate_pairs", "coordination_number",
-           "face_contacts", "least_resistance_path", "link_resistance", "nearest_neck", "neck_radius",
+           "face_contacts", "least_resistance_path", "link_resistance", "nearest_neck",
+           "neck_distance", "neck_radius",
            "overlap_links", "path_stats", "spanning_cluster"]
 
 
@@ -277,6 +278,26 @@ def path_stats(centres: np.ndarray, radii: np.ndarray, links: np.ndarray, length
                      n_necks=len(nodes) - 1,
                      neck_radii=tuple(float(a) for a in np.atleast_1d(necks)),
                      backbone=tuple(int(i) for i in bb))
+
+
+def neck_distance(points: np.ndarray, centres: np.ndarray, radii: np.ndarray,
+                  links: np.ndarray) -> np.ndarray:
+    """Distance of each of ``points`` (n, 3) from the nearest neck circle (inf without necks);
+    the circle geometry of :func:`nearest_neck`."""
+    points = np.asarray(points, dtype=float).reshape(-1, 3)
+    out = np.full(len(points), np.inf)
+    for i, j in np.asarray(links, dtype=np.int64).reshape(-1, 2):
+        d = float(np.linalg.norm(centres[j] - centres[i]))
+        a = float(neck_radius(d, radii[i], radii[j]))
+        if a <= 0.0:
+            continue
+        e = (centres[j] - centres[i]) / d
+        xi = (d * d + radii[i] ** 2 - radii[j] ** 2) / (2.0 * d)
+        q = points - (centres[i] + xi * e)
+        s = q @ e
+        rho = np.linalg.norm(q - s[:, None] * e, axis=1)
+        np.minimum(out, np.hypot(s, rho - a), out=out)
+    return out
 
 
 def nearest_neck(point, centres: np.ndarray, radii: np.ndarray, links: np.ndarray):

@@ -570,8 +570,11 @@ class Mechanics:
 
     #: inverse iterations of :meth:`softest_mode`
     MODE_ITERATIONS = 40
+    #: distance from a neck circle within which :meth:`softest_mode` counts a mode as at the
+    #: neck, R
+    NECK_BAND = 0.25
 
-    def softest_mode(self) -> dict:
+    def softest_mode(self, neck_distance=None) -> dict:
         """Where the softest mode of the current equilibrium lives (collective; call right
         after :meth:`negative_modes`, whose factorisation and cavity solves it reuses).
 
@@ -580,10 +583,14 @@ class Mechanics:
         rows: it converges to the eigenvalue θ of smallest |θ|, the mode that has just crossed
         zero at the first unstable state and the near-null direction where Newton stalls.
         Returned, lengths in R: ``theta`` (θ/μ after the iterations), ``at`` (the node of
-        largest |z|) and ``r90`` (radius about it holding 90 % of Σ|z|², from a histogram with
-        bins of 2 % of the box size). On the reference chain (k = 1.7, n = 4, h = 0.3 R,
-        λ = 1.65): θ = 1.3e-3, the node on the neck circle between the last two droplets,
-        91 % of the mode within 0.1 R of that circle.
+        largest |z|), ``r90`` (radius about it holding 90 % of Σ|z|², from a histogram with
+        bins of 2 % of the box size) and, given ``neck_distance`` (points (n, 3) → distance to
+        the nearest neck circle), ``near_necks``: the share of Σ|z|² within
+        :data:`NECK_BAND` of a neck circle. On the reference chain (k = 1.7, n = 4,
+        h = 0.3 R, λ = 1.65): θ = 1.3e-3, the node on the neck circle between the last two
+        droplets, 91 % of the mode within 0.1 R and 98 % within 0.2 R of that circle. Where
+        several necks are alike the mode may be shared between them (``r90`` then spans
+        them, ``near_necks`` does not change).
         """
         owned = self.W.dofmap.index_map.size_local * self.W.dofmap.index_map_bs
         V, to_W = self.W.sub(0).collapse()
@@ -631,7 +638,12 @@ class Mechanics:
         cum = np.cumsum(hist) / max(hist.sum(), 1e-300)
         r90 = float(edges[1:][np.searchsorted(cum, 0.9)])
         b.destroy(), z.destroy(), Az.destroy()
-        return {"theta": float(theta), "at": [float(c) for c in at], "r90": r90}
+        out = {"theta": float(theta), "at": [float(c) for c in at], "r90": r90}
+        if neck_distance is not None:
+            near = float(np.sum(amp[neck_distance(x) < self.NECK_BAND])) if len(x) else 0.0
+            total = self.comm.allreduce(float(amp.sum()), op=MPI.SUM)
+            out["near_necks"] = self.comm.allreduce(near, op=MPI.SUM) / max(total, 1e-300)
+        return out
 
     # -------------------------------------------------------------------- LM mesh extension
     #: smallest fraction of the boundary increment the extension's continuation may try

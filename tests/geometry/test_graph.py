@@ -125,3 +125,16 @@ def test_nearest_neck_distance_to_the_circle():
     assert nearest_neck([0.85, 0.0, 0.0], centres, radii, links)[1] == pytest.approx(a)
     assert nearest_neck([1.15, 0.0, a], centres, radii, links)[1] == pytest.approx(0.3)
     assert nearest_neck([0.0, 0.0, 0.0], centres, radii, links[1:]) is None
+
+
+def test_neck_distance_matches_nearest_neck():
+    from lmee_hpc.geometry.graph import nearest_neck, neck_distance
+
+    rng = np.random.default_rng(3)
+    centres = np.array([[0.0, 0.0, 0.0], [1.7, 0.0, 0.0], [2.6, 1.2, 0.3]])
+    radii = np.array([1.0, 1.0, 0.8])
+    links = np.array([[0, 1], [1, 2]])
+    pts = rng.uniform(-1.0, 3.0, size=(50, 3))
+    dist = neck_distance(pts, centres, radii, links)
+    assert dist == pytest.approx([nearest_neck(p, centres, radii, links)[1] for p in pts],
+                                 abs=1e-12)

@@ -34,17 +34,16 @@ def test_iterative_solver_does_not_claim_a_check():
 def test_thin_neck_chain_loses_stability_at_its_neck_edge():
     """A k = 1.9 three-droplet chain (neck radius 0.31 R, h = 0.6 R) is unstable by λ = 1.4
     (measured on Debian 12: from λ = 1.3 on). The run stays DONE, warns, and locates the
-    softest mode (inverse iteration on the factorised constrained tangent): it must sit on one of
-    the two neck circles (distance below 0.1 R, the mode's peak node lies on the circle) and be
-    localised within one droplet radius (90 % of Σ|z|² within 1 R of that node, against a chain
-    3.8 R long; measured 0.55 R at the first unstable state, 0.27 R on the stalled state at
-    λ = 1.53). A wrong constraint projection or a lost MPI reduction would put the peak
-    elsewhere or spread the mode over the chain."""
+    softest mode (inverse iteration on the factorised constrained tangent): its peak node must
+    lie on one of the two neck circles (distance below 0.1 R) and most of it at the necks
+    (≥ 80 % of Σ|z|² within 0.25 R of a neck circle; the two necks are alike, so the mode may
+    be shared between them, as on Debian 13's mesh). A wrong constraint projection or a lost
+    MPI reduction would put the peak elsewhere or spread the mode over the chain."""
     r = run_scene(spec({"family": "linear", "k": 1.9, "n": 2}, lambda_max=1.4, steps=4))
     st = r.checks["stability"]
     assert st["first_unstable_lambda"] is not None and st["max_negative_modes"] >= 1
     mode = st["softest_mode"]
     assert mode["neck"] in ([0, 1], [1, 2])
     assert mode["neck_distance"] < 0.1
-    assert mode["r90"] < 1.0
+    assert mode["near_necks"] >= 0.8, mode
     assert any("neck circle" in w for w in r.warnings)
