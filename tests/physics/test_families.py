@@ -58,6 +58,18 @@ def test_linear_chains_below_pouillet():
         assert r.dR_at_lambda_max < 1.3 ** 2 - 1.0, k
 
 
+def test_rounded_chains_below_pouillet_for_every_k():
+    """With the neck edges rounded (mesh.neck_fillet = 0.1 R) all four spacings of the issue
+    lie below λ² − 1 = 0.69 at λ = 1.3 (h = 0.4 R), on stable paths. Measured (Debian 12):
+    0.6757, 0.6632, 0.6579, 0.6777 for k = 1.2, 1.5, 1.7, 1.9 — decreasing up to k = 1.7, not
+    at 1.9 (see the xfail below for sharp necks)."""
+    for k in (1.2, 1.5, 1.7, 1.9):
+        r = run_scene(spec({"family": "linear", "n": 2, "k": k}, lambda_max=1.3, steps=3, h=0.4,
+                           mesh={"neck_fillet": 0.1}))
+        assert r.dR_at_lambda_max < 1.3 ** 2 - 1.0, k
+        assert r.checks["stability"]["max_negative_modes"] == 0, k
+
+
 @pytest.mark.xfail(strict=True, reason="measured: k = 1.9 gives ΔΩ/Ω0 = 0.780 > λ² − 1 at "
                    "λ = 1.3 (h = 0.4 R; k = 1.2, 1.5, 1.7: 0.674, 0.662, 0.661), and already "
                    "0.229 > 0.21 at λ = 1.1 on a stable state, growing under neck refinement; "
@@ -70,7 +82,9 @@ def test_linear_chains_decrease_with_k():
     λ = 1.1, on stable states, it gives 0.2293, 0.2326, 0.2370 with neck cells of 0.16, 0.10,
     0.05 R (neck radius 0.31 R; λ² − 1 = 0.21), Ω0·σR rising 3.443 → 3.468 → 3.481 as the
     energy bound says it must: the constriction-dominated chain thins at its neck faster than a
-    wire. Kept as a strict xfail so that a change that makes it pass is noticed."""
+    wire. With rounded necks (ρ = 0.1 R) all four lie below λ² − 1 but k = 1.9 is still above
+    k = 1.7 (test above). Kept as a strict xfail so that a change that makes it pass is
+    noticed."""
     values = []
     for k in (1.2, 1.5, 1.7, 1.9):
         r = run_scene(spec({"family": "linear", "n": 2, "k": k}, lambda_max=1.3, steps=3, h=0.4))
