@@ -33,7 +33,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["NeckFillet", "neck_fillet"]
+__all__ = ["FilletUnsupported", "NeckFillet", "check_fillets", "fillet_volume", "neck_fillet",
+           "reduced_box"]
+
+
+class FilletUnsupported(ValueError):
+    """The fillets of this scene have no closed-form volume here (the message says why)."""
 
 
 @dataclass(frozen=True)
@@ -98,3 +103,78 @@ def ring_extent(ci: np.ndarray, cj: np.ndarray, fillet: NeckFillet) -> tuple[np.
     p0, p1 = ci + fillet.s_ti * e, ci + fillet.s_tj * e
     spread = fillet.r_f * np.sqrt(np.clip(1.0 - e * e, 0.0, None))
     return np.minimum(p0, p1) - spread, np.maximum(p0, p1) + spread
+
+
+def reduced_box(scene, symmetry: str = "auto") -> tuple[tuple[str, ...], np.ndarray, np.ndarray]:
+    """(mirror planes used, lo, hi) of the meshed box: the scene's box cut at y = 0 and/or z = 0
+    for each of ``scene.mirror`` when ``symmetry`` is "auto"."""
+    mirror = tuple(scene.mirror) if symmetry == "auto" else ()
+    lo = np.array(scene.box_lo, dtype=float)
+    hi = np.array(scene.box_hi, dtype=float)
+    for axis, name in ((1, "y"), (2, "z")):
+        if name in mirror:
+            lo[axis] = 0.0
+    return mirror, lo, hi
+
+
+def fillet_volume(scene, lo, hi, rho: float) -> float:
+    """Volume the neck fillets add inside the (reduced) box, R³.
+
+    A ring that stays clear of every box face counts whole. A face that cuts it along one of its
+    symmetry planes (a plane through the link's axis, or the neck plane of two equal droplets)
+    halves it; any other cut is refused: its clipped volume has no closed form here.
+
+    Raises:
+        FilletUnsupported: a fillet ring is cut by a box face off its symmetry planes, or comes
+            near a third droplet.
+    """
+    if rho <= 0.0:
+        return 0.0
+    total = 0.0
+    tol = 1e-9
+    for i, j in np.asarray(scene.links).reshape(-1, 2):
+        ci, cj = scene.centres[i], scene.centres[j]
+        d = float(np.linalg.norm(cj - ci))
+        fil = neck_fillet(d, float(scene.radii[i]), float(scene.radii[j]), rho)
+        if fil is None:
+            continue
+        r_lo, r_hi = ring_extent(ci, cj, fil)
+        e = (cj - ci) / d
+        share = 1.0
+        for axis in range(3):
+            for plane in (lo[axis], hi[axis]):
+                if not (r_lo[axis] < plane - tol and r_hi[axis] > plane + tol):
+                    continue  # the ring does not cross this face
+                along_axis = abs(ci[axis] - plane) < tol and abs(cj[axis] - plane) < tol
+                neck_plane = (abs(scene.radii[i] - scene.radii[j]) < tol
+                              and abs(abs(e[axis]) - 1.0) < tol
+                              and abs(0.5 * (ci[axis] + cj[axis]) - plane) < tol)
+                if not (along_axis or neck_plane):
+                    raise FilletUnsupported(
+                        f"the fillet of the neck of droplets {i} and {j} crosses the box face "
+                        f"{'xyz'[axis]} = {plane:g} off its symmetry planes; only necks clear of "
+                        "the box, or cut by a face through their axis or along their "
+                        "(equal-radius) neck plane, can be rounded")
+                share *= 0.5  # a symmetry plane of the ring cuts it in half
+        # the ring (within r_f of the link axis, over the axial span of its tangent points)
+        # must stay clear of every other droplet
+        for k in range(len(scene.radii)):
+            if k in (i, j):
+                continue
+            q = scene.centres[k] - ci
+            s_ax = float(q @ e)
+            rad = float(np.linalg.norm(q - s_ax * e))
+            ds = max(fil.s_ti - s_ax, s_ax - fil.s_tj, 0.0)
+            dr = max(rad - fil.r_f, 0.0)
+            if math.hypot(ds, dr) < scene.radii[k]:
+                raise FilletUnsupported(f"the fillet of the neck of droplets {i} and {j} would "
+                                        f"reach droplet {k}; lower neck_fillet")
+        total += share * fil.volume
+    return total
+
+
+def check_fillets(scene, symmetry: str, rho: float) -> None:
+    """Raise :class:`FilletUnsupported` if the fillets of radius ``rho`` of ``scene``, meshed
+    with ``symmetry``, have no closed-form volume (what the mesher would refuse)."""
+    _, lo, hi = reduced_box(scene, symmetry)
+    fillet_volume(scene, lo, hi, rho)

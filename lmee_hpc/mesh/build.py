@@ -106,62 +106,12 @@ def _analytic_lm_volume(scene: Scene, lo, hi, cluster: list[int] | None = None,
 
 
 def _fillet_volume(scene: Scene, lo, hi, rho: float) -> float:
-    """Volume the neck fillets add inside the (reduced) box, R³.
-
-    A ring that stays clear of every box face counts whole. A face that cuts it along one of its
-    symmetry planes (a plane through the link's axis, or the neck plane of two equal droplets)
-    halves it; any other cut is refused: its clipped volume has no closed form here.
-
-    Raises:
-        MeshFailed: a fillet ring is cut by a box face off its symmetry planes, or comes near a
-            third droplet (check "fillet").
-    """
-    from ..geometry.fillet import neck_fillet, ring_extent
-    if rho <= 0.0:
-        return 0.0
-    total = 0.0
-    tol = 1e-9
-    for i, j in np.asarray(scene.links).reshape(-1, 2):
-        ci, cj = scene.centres[i], scene.centres[j]
-        d = float(np.linalg.norm(cj - ci))
-        fil = neck_fillet(d, float(scene.radii[i]), float(scene.radii[j]), rho)
-        if fil is None:
-            continue
-        r_lo, r_hi = ring_extent(ci, cj, fil)
-        e = (cj - ci) / d
-        share = 1.0
-        for axis in range(3):
-            for plane in (lo[axis], hi[axis]):
-                if not (r_lo[axis] < plane - tol and r_hi[axis] > plane + tol):
-                    continue  # the ring does not cross this face
-                along_axis = abs(ci[axis] - plane) < tol and abs(cj[axis] - plane) < tol
-                neck_plane = (abs(scene.radii[i] - scene.radii[j]) < tol
-                              and abs(abs(e[axis]) - 1.0) < tol
-                              and abs(0.5 * (ci[axis] + cj[axis]) - plane) < tol)
-                if not (along_axis or neck_plane):
-                    raise MeshFailed(
-                        f"mesh.neck_fillet = {rho} R: the fillet of the neck of droplets {i} and "
-                        f"{j} crosses the box face {'xyz'[axis]} = {plane:g} off its symmetry "
-                        "planes; only necks clear of the box, or cut by a face through their "
-                        "axis or along their (equal-radius) neck plane, can be rounded",
-                        check="fillet")
-                share *= 0.5  # a symmetry plane of the ring cuts it in half
-        # the ring (within r_f of the link axis, over the axial span of its tangent points)
-        # must stay clear of every other droplet
-        for k in range(len(scene.radii)):
-            if k in (i, j):
-                continue
-            q = scene.centres[k] - ci
-            s_ax = float(q @ e)
-            rad = float(np.linalg.norm(q - s_ax * e))
-            ds = max(fil.s_ti - s_ax, s_ax - fil.s_tj, 0.0)
-            dr = max(rad - fil.r_f, 0.0)
-            if math.hypot(ds, dr) < scene.radii[k]:
-                raise MeshFailed(f"mesh.neck_fillet = {rho} R: the fillet of the neck of droplets "
-                                 f"{i} and {j} would reach droplet {k}; lower neck_fillet",
-                                 check="fillet")
-        total += share * fil.volume
-    return total
+    """:func:`lmee_hpc.geometry.fillet.fillet_volume`, its refusals as MeshFailed."""
+    from ..geometry.fillet import FilletUnsupported, fillet_volume
+    try:
+        return fillet_volume(scene, lo, hi, rho)
+    except FilletUnsupported as exc:
+        raise MeshFailed(f"mesh.neck_fillet = {rho} R: {exc}", check="fillet") from None
 
 
 def _mesh_sizes(gmsh, scene: Scene, opts: MeshOptions, interface_surfaces: list[int]):
@@ -335,14 +285,11 @@ def build_mesh(scene: Scene, opts: MeshOptions, comm: MPI.Comm = MPI.COMM_WORLD)
     """
     import gmsh
 
-    mirror = tuple(scene.mirror) if opts.symmetry == "auto" else ()
-    lo = np.array(scene.box_lo, dtype=float)
-    hi = np.array(scene.box_hi, dtype=float)
+    from ..geometry.fillet import reduced_box
+    mirror, lo, hi = reduced_box(scene, opts.symmetry)
     for axis, name in ((1, "y"), (2, "z")):
-        if name in mirror:
-            if not (lo[axis] < 0.0 < hi[axis]):
-                raise MeshFailed(f"mirror plane {name} = 0 is not inside the box", check="mirror")
-            lo[axis] = 0.0
+        if name in mirror and not (scene.box_lo[axis] < 0.0 < scene.box_hi[axis]):
+            raise MeshFailed(f"mirror plane {name} = 0 is not inside the box", check="mirror")
     t0 = time.perf_counter()
     err = None
     vols, lm_tags, stages, info = {}, [], {}, {}

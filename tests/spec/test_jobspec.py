@@ -184,3 +184,18 @@ def test_output_dir_resolved_against_the_spec_folder(tmp_path):
     p.write_text("name: o\ngeometry: {family: linear}\noutput_dir: out/arrays\n")
     _, out = load_job(p)
     assert out == (tmp_path / "out" / "arrays").resolve()
+
+
+def test_neck_fillet_refused_at_submit_where_the_mesher_would_refuse_it():
+    """A steep sawtooth's end face cuts a fillet ring obliquely: the sweep point that asks for
+    it fails expansion, naming the field and the link; the sharp-neck point and a linear chain
+    with fillets are valid, and a run without fillets keeps its old id (the default is left
+    out of the canonical JSON)."""
+    job = J(geometry={"family": "sawtooth", "n": 2, "theta": 85.0},
+            sweep={"grid": {"mesh.neck_fillet": [0.0, 0.1]}})
+    with pytest.raises(SpecInvalid, match=r"run 2 of 2 \(mesh.neck_fillet=0.1\): mesh.neck_fillet: "
+                                          r"the fillet of the neck of droplets 0 and 1 crosses"):
+        job.expand()
+    ok = J(sweep={"grid": {"mesh.neck_fillet": [0.0, 0.15]}}).expand()
+    assert ok[0].run_id == J().expand()[0].run_id
+    assert "neck_fillet" not in ok[0].canonical and '"neck_fillet":0.15' in ok[1].canonical
