@@ -280,13 +280,14 @@ def path_stats(centres: np.ndarray, radii: np.ndarray, links: np.ndarray, length
                      backbone=tuple(int(i) for i in bb))
 
 
-def neck_distance(points: np.ndarray, centres: np.ndarray, radii: np.ndarray,
-                  links: np.ndarray) -> np.ndarray:
-    """Distance of each of ``points`` (n, 3) from the nearest neck circle (inf without necks);
-    the circle geometry of :func:`nearest_neck`."""
+def _circle_distances(points: np.ndarray, centres: np.ndarray, radii: np.ndarray,
+                      links: np.ndarray):
+    """For each link with a proper neck, (k, distances of ``points`` from its neck circle).
+    The neck of link (i, j) is the circle of radius a (:func:`neck_radius`) in the plane normal
+    to e = (cⱼ − cᵢ)/d at cᵢ + xᵢe; the distance of p from it is √(s² + (ρ − a)²), with s the
+    offset of p along e from that plane and ρ its distance from the axis."""
     points = np.asarray(points, dtype=float).reshape(-1, 3)
-    out = np.full(len(points), np.inf)
-    for i, j in np.asarray(links, dtype=np.int64).reshape(-1, 2):
+    for k, (i, j) in enumerate(np.asarray(links, dtype=np.int64).reshape(-1, 2)):
         d = float(np.linalg.norm(centres[j] - centres[i]))
         a = float(neck_radius(d, radii[i], radii[j]))
         if a <= 0.0:
@@ -295,34 +296,24 @@ def neck_distance(points: np.ndarray, centres: np.ndarray, radii: np.ndarray,
         xi = (d * d + radii[i] ** 2 - radii[j] ** 2) / (2.0 * d)
         q = points - (centres[i] + xi * e)
         s = q @ e
-        rho = np.linalg.norm(q - s[:, None] * e, axis=1)
-        np.minimum(out, np.hypot(s, rho - a), out=out)
+        yield k, np.hypot(s, np.linalg.norm(q - s[:, None] * e, axis=1) - a)
+
+
+def neck_distance(points: np.ndarray, centres: np.ndarray, radii: np.ndarray,
+                  links: np.ndarray) -> np.ndarray:
+    """Distance of each of ``points`` (n, 3) from the nearest neck circle (inf without necks)."""
+    out = np.full(len(np.asarray(points).reshape(-1, 3)), np.inf)
+    for _, dist in _circle_distances(points, centres, radii, links):
+        np.minimum(out, dist, out=out)
     return out
 
 
 def nearest_neck(point, centres: np.ndarray, radii: np.ndarray, links: np.ndarray):
     """The neck circle nearest to ``point`` (all in R): ((i, j), distance), or None if no link
-    has a proper neck.
-
-    The neck of link (i, j) is the circle of radius a (:func:`neck_radius`) in the plane normal
-    to e = (cⱼ − cᵢ)/d at cᵢ + xᵢe; the distance of p from it is √(s² + (ρ − a)²), with s the
-    offset of p along e from that plane and ρ its distance from the axis.
-    """
+    has a proper neck (geometry of :func:`_circle_distances`)."""
     links = np.asarray(links, dtype=np.int64).reshape(-1, 2)
-    if len(links) == 0:
+    best = min(((float(dist[0]), k) for k, dist in _circle_distances(point, centres, radii, links)),
+               default=None)
+    if best is None:
         return None
-    p = np.asarray(point, dtype=float)
-    ci, cj = centres[links[:, 0]], centres[links[:, 1]]
-    ri, rj = radii[links[:, 0]], radii[links[:, 1]]
-    d = np.linalg.norm(cj - ci, axis=1)
-    a = np.asarray(neck_radius(d, ri, rj), dtype=float).reshape(-1)
-    e = (cj - ci) / d[:, None]
-    xi = (d * d + ri * ri - rj * rj) / (2.0 * d)
-    q = p - (ci + xi[:, None] * e)
-    s = np.einsum("ij,ij->i", q, e)
-    rho = np.linalg.norm(q - s[:, None] * e, axis=1)
-    dist = np.where(a > 0, np.hypot(s, rho - a), np.inf)
-    k = int(np.argmin(dist))
-    if not np.isfinite(dist[k]):
-        return None
-    return (int(links[k, 0]), int(links[k, 1])), float(dist[k])
+    return (int(links[best[1], 0]), int(links[best[1], 1])), best[0]
