@@ -59,6 +59,20 @@ def choose(kind: str, n_dofs: int) -> str:
     return kind
 
 
+def _solve_kept(ksp, keep, b, x) -> int:
+    """Solve with ``ksp`` on the rows ``keep`` of b and x (all rows if None), x = 0 on the
+    others; returns PETSc's converged reason."""
+    if keep is None:
+        ksp.solve(b, x)
+        return ksp.getConvergedReason()
+    x.set(0.0)
+    b_k, x_k = b.getSubVector(keep), x.getSubVector(keep)
+    ksp.solve(b_k, x_k)
+    b.restoreSubVector(keep, b_k)
+    x.restoreSubVector(keep, x_k)
+    return ksp.getConvergedReason()
+
+
 class DirectSolver:
     """MUMPS LDLᵀ of the assembled Jacobian (``preonly`` + ``cholesky``, MUMPS's symmetric
     indefinite mode): the Jacobian of the mixed potential is symmetric, so this factorises half
@@ -105,15 +119,7 @@ class DirectSolver:
 
     def solve(self, b, x) -> int:
         """x = A⁻¹ b (0 on the rows left out); returns PETSc's converged reason."""
-        if self.keep is None:
-            self.ksp.solve(b, x)
-            return self.ksp.getConvergedReason()
-        x.set(0.0)
-        b_k, x_k = b.getSubVector(self.keep), x.getSubVector(self.keep)
-        self.ksp.solve(b_k, x_k)
-        b.restoreSubVector(self.keep, b_k)
-        x.restoreSubVector(self.keep, x_k)
-        return self.ksp.getConvergedReason()
+        return _solve_kept(self.ksp, self.keep, b, x)
 
     def destroy(self) -> None:
         self.ksp.destroy()
@@ -278,15 +284,7 @@ class BlockKrylov:
 
     def solve(self, b, x) -> int:
         """x ≈ A⁻¹ b to ``rtol`` (0 on the rows left out); returns PETSc's converged reason."""
-        if self.keep is None:
-            self.ksp.solve(b, x)
-            return self.ksp.getConvergedReason()
-        x.set(0.0)
-        b_k, x_k = b.getSubVector(self.keep), x.getSubVector(self.keep)
-        self.ksp.solve(b_k, x_k)
-        b.restoreSubVector(self.keep, b_k)
-        x.restoreSubVector(self.keep, x_k)
-        return self.ksp.getConvergedReason()
+        return _solve_kept(self.ksp, self.keep, b, x)
 
     def destroy(self) -> None:
         for obj in (self.ksp, self.M, self.Sp, self.is_u, self.is_p, self.nullspace, self._A,
