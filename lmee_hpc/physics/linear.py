@@ -255,7 +255,10 @@ class BlockKrylov:
             "pc_type": "fieldsplit", "pc_fieldsplit_type": "schur",
             "pc_fieldsplit_schur_fact_type": "upper",
             "fieldsplit_u_ksp_type": "preonly", "fieldsplit_u_pc_type": "gamg",
-            "fieldsplit_u_pc_gamg_threshold": 0.02, "fieldsplit_u_mg_levels_ksp_type": "chebyshev",
+            # threshold 0 (keep every graph edge): measured on the 214 k-dof random cube, one
+            # Newton correction 32.2 s against 43.5 s at 0.02 (178 against 202 FGMRES
+            # iterations); on a 44 k-dof sample the two are within 8 %
+            "fieldsplit_u_pc_gamg_threshold": 0.0, "fieldsplit_u_mg_levels_ksp_type": "chebyshev",
             "fieldsplit_u_mg_levels_pc_type": "jacobi", "fieldsplit_u_mg_levels_ksp_max_it": 3,
             "fieldsplit_p_ksp_type": "preonly", "fieldsplit_p_pc_type": "jacobi",
         }
