@@ -68,13 +68,14 @@ def advance(mech, lam_from: float, lam_to: float, history: list[float], *, min_i
             where = f"λ = {lam + 2 * dlam:.6g} (last accepted λ = {lam:.6g}, Δλ = {2 * dlam:.3g})"
             if last_reason == "inverted":
                 raise ElementInverted(f"det F ≤ 0 in a converged state at {where}: elements "
-                                      "fold; refine the mesh at necks (mesh.neck_refinement) "
-                                      "or lower lambda_max", lam=lam)
+                                      "fold; round the necks (mesh.neck_fillet), refine the mesh "
+                                      "at necks (mesh.neck_refinement) or lower lambda_max",
+                                      lam=lam)
             if last_reason == "extension":
                 raise ElementInverted(f"the mechanics converged but the liquid-metal mesh cannot "
-                                      f"follow its boundary without folding at {where}: refine "
-                                      "the mesh at necks (mesh.neck_refinement) or lower "
-                                      "lambda_max", lam=lam)
+                                      f"follow its boundary without folding at {where}: round "
+                                      "the necks (mesh.neck_fillet), refine the mesh at necks "
+                                      "(mesh.neck_refinement) or lower lambda_max", lam=lam)
             if last_reason == "linear_solver":
                 if getattr(mech, "solver_options", {}).get("mechanics") == "iterative":
                     what, hint = ("FGMRES + field-split AMG did not converge",
@@ -85,8 +86,8 @@ def advance(mech, lam_from: float, lam_to: float, history: list[float], *, min_i
             raise NewtonDiverged(f"Newton did not converge at {where} after {cut} cut-backs "
                                  f"(last: {last_reason}, residual {out.residual:.3g}); the "
                                  "state is near a limit point or the neck creases are too "
-                                 "coarse for this stretch: try a finer neck mesh "
-                                 "(mesh.neck_refinement), a lower lambda_max, or for soft_solid "
-                                 "a larger lm_ratio", lam=lam,
+                                 "coarse for this stretch: try rounded necks (mesh.neck_fillet), "
+                                 "a finer neck mesh (mesh.neck_refinement), a lower lambda_max, "
+                                 "or for soft_solid a larger lm_ratio", lam=lam,
                                  reason=last_reason)
     return StepStats(lam=lam, newton_iterations=its, cutbacks=cut, substeps=sub)
