@@ -33,8 +33,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["FilletUnsupported", "NeckFillet", "check_fillets", "fillet_volume", "neck_fillet",
-           "reduced_box"]
+__all__ = ["FilletUnsupported", "NeckFillet", "check_fillets", "fillet_volume", "neck_fillet"]
 
 
 class FilletUnsupported(ValueError):
@@ -105,18 +104,6 @@ def ring_extent(ci: np.ndarray, cj: np.ndarray, fillet: NeckFillet) -> tuple[np.
     return np.minimum(p0, p1) - spread, np.maximum(p0, p1) + spread
 
 
-def reduced_box(scene, symmetry: str = "auto") -> tuple[tuple[str, ...], np.ndarray, np.ndarray]:
-    """(mirror planes used, lo, hi) of the meshed box: the scene's box cut at y = 0 and/or z = 0
-    for each of ``scene.mirror`` when ``symmetry`` is "auto"."""
-    mirror = tuple(scene.mirror) if symmetry == "auto" else ()
-    lo = np.array(scene.box_lo, dtype=float)
-    hi = np.array(scene.box_hi, dtype=float)
-    for axis, name in ((1, "y"), (2, "z")):
-        if name in mirror:
-            lo[axis] = 0.0
-    return mirror, lo, hi
-
-
 def fillet_volume(scene, lo, hi, rho: float) -> float:
     """Volume the neck fillets add inside the (reduced) box, R³.
 
@@ -176,5 +163,5 @@ def fillet_volume(scene, lo, hi, rho: float) -> float:
 def check_fillets(scene, symmetry: str, rho: float) -> None:
     """Raise :class:`FilletUnsupported` if the fillets of radius ``rho`` of ``scene``, meshed
     with ``symmetry``, have no closed-form volume (what the mesher would refuse)."""
-    _, lo, hi = reduced_box(scene, symmetry)
+    _, lo, hi = scene.reduced_box(symmetry)
     fillet_volume(scene, lo, hi, rho)

@@ -117,3 +117,14 @@ class Scene:
     @property
     def n_droplets(self) -> int:
         return int(len(self.radii))
+
+    def reduced_box(self, symmetry: str = "auto") -> tuple[tuple[str, ...], np.ndarray, np.ndarray]:
+        """(mirror planes used, lo, hi) of the meshed box: the box cut at y = 0 and/or z = 0
+        for each of :attr:`mirror` when ``symmetry`` is "auto"."""
+        mirror = tuple(self.mirror) if symmetry == "auto" else ()
+        lo = np.array(self.box_lo, dtype=float)
+        hi = np.array(self.box_hi, dtype=float)
+        for axis, name in ((1, "y"), (2, "z")):
+            if name in mirror:
+                lo[axis] = 0.0
+        return mirror, lo, hi

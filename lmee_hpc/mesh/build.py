@@ -285,8 +285,7 @@ def build_mesh(scene: Scene, opts: MeshOptions, comm: MPI.Comm = MPI.COMM_WORLD)
     """
     import gmsh
 
-    from ..geometry.fillet import reduced_box
-    mirror, lo, hi = reduced_box(scene, opts.symmetry)
+    mirror, lo, hi = scene.reduced_box(opts.symmetry)
     for axis, name in ((1, "y"), (2, "z")):
         if name in mirror and not (scene.box_lo[axis] < 0.0 < scene.box_hi[axis]):
             raise MeshFailed(f"mirror plane {name} = 0 is not inside the box", check="mirror")

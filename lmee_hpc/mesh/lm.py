@@ -374,14 +374,15 @@ def fillet_necks(occ, dimtags: list[tuple[int, int]], centres: np.ndarray, radii
     curves = set()
     surfaces = gmsh.model.getBoundary([(3, v) for v in volumes], combined=False, oriented=False)
     for d, c in gmsh.model.getBoundary(surfaces, combined=False, oriented=False):
+        c = abs(c)
         if d != 1 or c in curves:
             continue
-        lo, hi = gmsh.model.getParametrizationBounds(1, abs(c))
+        lo, hi = gmsh.model.getParametrizationBounds(1, c)
         ts = np.linspace(lo[0], hi[0], 5)
-        points = np.reshape(gmsh.model.getValue(1, abs(c), list(ts)), (-1, 3))
+        points = np.reshape(gmsh.model.getValue(1, c, list(ts)), (-1, 3))
         near = [nearest_neck(p, centres, radii, links) for p in points]
         if all(n is not None and n[1] < 1e-6 for n in near) and len({n[0] for n in near}) == 1:
-            curves.add(abs(c))
+            curves.add(c)
     if not curves:
         return dimtags
     try:

@@ -428,13 +428,12 @@ class Mechanics:
         if reason <= 0 or not np.isfinite(self.dw.norm()):
             return False
         if self.cavity:
-            m = len(self._B)
             for Bc, Xc in zip(self._B, self._X):
                 reason = self.linear.solve(Bc, Xc)
                 self.krylov_iterations += ksp.getIterationNumber()
                 if reason <= 0:
                     return False
-            S = np.array([[self._B[i].dot(self._X[j]) for j in range(m)] for i in range(m)])
+            S = self._cavity_schur()
             rhs = self.g - np.array([Bc.dot(self.dw) for Bc in self._B])
             try:
                 dP = np.linalg.solve(S, rhs)
@@ -448,6 +447,10 @@ class Mechanics:
         x.axpy(-1.0, self.dw)
         self.w.x.scatter_forward()
         return True
+
+    def _cavity_schur(self) -> np.ndarray:
+        """S = BᵀX, X = A⁻¹B (the m×m cavity Schur complement; X solved beforehand)."""
+        return np.array([[Bi.dot(Xj) for Xj in self._X] for Bi in self._B])
 
     def _step_back(self, fraction: float) -> None:
         """Undo ``fraction`` of the last Newton correction (line search)."""
@@ -560,8 +563,7 @@ class Mechanics:
         if self.cavity:
             for Bc, Xc in zip(self._B, self._X):
                 self.linear.solve(Bc, Xc)
-            m = len(self._B)
-            S = np.array([[self._B[i].dot(self._X[j]) for j in range(m)] for i in range(m)])
+            S = self._cavity_schur()
             neg += int(np.sum(np.linalg.eigvalsh(0.5 * (S + S.T)) > 0.0))
         n_constraints = self.n_constraints
         self.timings["factorisation"] = (self.timings.get("factorisation", 0.0)
@@ -606,7 +608,7 @@ class Mechanics:
         start = A.getOwnershipRange()[0]
         b.array[:] = free * np.random.default_rng(start).standard_normal(owned)
         m = len(self._B) if self.cavity else 0
-        S = np.array([[self._B[i].dot(self._X[j]) for j in range(m)] for i in range(m)])
+        S = self._cavity_schur() if m else None
         theta = 0.0
         for _ in range(self.MODE_ITERATIONS):
             self.linear.solve(b, z)
