@@ -70,6 +70,22 @@ def test_rounded_chains_below_pouillet_for_every_k():
         assert r.checks["stability"]["max_negative_modes"] == 0, k
 
 
+def test_thin_neck_with_rounded_rim_is_mesh_converged():
+    """k = 1.9 (neck radius 0.31 R) with the rim rounded (ρ = 0.1 R): halving the neck cells
+    (neck_refinement 0.5 → 0.25) moves ΔΩ/Ω0(1.1) by < 0.5 %, and it stays below λ² − 1.
+    Measured (Debian 12): 0.20426 and 0.20434 (4e-4). The tolerance, 0.5 %, is a third of what
+    the same refinement does to the sharp rim (0.2293 → 0.2326, 1.4 %; see the xfail below),
+    so the test tells a converged rim from an unconverged one."""
+    values = []
+    for refinement in (0.5, 0.25):
+        r = run_scene(spec({"family": "linear", "n": 2, "k": 1.9}, lambda_max=1.1, steps=2,
+                           h=0.4, mesh={"neck_fillet": 0.1, "neck_refinement": refinement}))
+        assert r.checks["stability"]["max_negative_modes"] == 0
+        values.append(r.dR_at_lambda_max)
+    assert values[1] == pytest.approx(values[0], rel=5e-3)
+    assert max(values) < 1.1 ** 2 - 1.0
+
+
 @pytest.mark.xfail(strict=True, reason="measured: k = 1.9 gives ΔΩ/Ω0 = 0.780 > λ² − 1 at "
                    "λ = 1.3 (h = 0.4 R; k = 1.2, 1.5, 1.7: 0.674, 0.662, 0.661), and already "
                    "0.229 > 0.21 at λ = 1.1 on a stable state, growing under neck refinement; "
