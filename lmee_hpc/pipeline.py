@@ -34,6 +34,12 @@ from .spec.scene import SceneSpec
 #: constant, so ∫(J − 1) = 0 up to the Newton tolerance).
 LM_VOLUME_TOL = 1e-6
 
+#: Necks thinner than this (radius in R) with sharp rims get a warning: their ΔΩ/Ω0 is set by
+#: the rim. Measured on two-droplet chains at λ = 1.1: a fillet of 0.1 R moves k = 1.7
+#: (a = 0.53 R) by 0.4 % and k = 1.9 (a = 0.31 R) by 12 %, and there the sharp value rises
+#: 1.4 % per halving of the neck cells (bench/RESULTS.md).
+THIN_NECK = 0.4
+
 _log = logging.getLogger("lmee_hpc.pipeline")
 
 
@@ -159,6 +165,13 @@ def solve_scene(spec: SceneSpec, scene, comm: MPI.Comm = MPI.COMM_WORLD, progres
     finally:
         if mech is not None:
             mech.destroy()
+    thin = [a for a in (scene.path.neck_radii if scene.path is not None else ()) if a < THIN_NECK]
+    if need_mechanics and thin and spec.mesh.neck_fillet == 0.0:
+        warnings.append(
+            f"{len(thin)} neck(s) on the path are thinner than {THIN_NECK} R (the thinnest "
+            f"{min(thin):.3g} R) and have sharp rims: there ΔΩ/Ω0 depends on the rim and does "
+            "not converge under neck refinement; rounded rims (mesh.neck_fillet, 0.1–0.2 R) "
+            "give a converged answer")
     fields = {}
     if spec.outputs.fields:
         t0 = time.perf_counter()

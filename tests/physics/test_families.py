@@ -81,9 +81,18 @@ def test_thin_neck_with_rounded_rim_is_mesh_converged():
         r = run_scene(spec({"family": "linear", "n": 2, "k": 1.9}, lambda_max=1.1, steps=2,
                            h=0.4, mesh={"neck_fillet": 0.1, "neck_refinement": refinement}))
         assert r.checks["stability"]["max_negative_modes"] == 0
+        assert not any("sharp rims" in w for w in r.warnings)
         values.append(r.dR_at_lambda_max)
     assert values[1] == pytest.approx(values[0], rel=5e-3)
     assert max(values) < 1.1 ** 2 - 1.0
+
+
+def test_thin_sharp_necks_are_flagged():
+    """A sharp k = 1.9 neck (0.31 R < THIN_NECK) gets the rim warning, a k = 1.7 one does not."""
+    thin = run_scene(spec({"family": "linear", "n": 2, "k": 1.9}, lambda_max=1.05, steps=1))
+    assert any("sharp rims" in w and "0.312 R" in w for w in thin.warnings), thin.warnings
+    thick = run_scene(spec({"family": "linear", "n": 2, "k": 1.7}, lambda_max=1.05, steps=1))
+    assert not any("sharp rims" in w for w in thick.warnings)
 
 
 @pytest.mark.xfail(strict=True, reason="measured: k = 1.9 gives ΔΩ/Ω0 = 0.780 > λ² − 1 at "
