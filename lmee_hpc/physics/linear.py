@@ -59,13 +59,16 @@ def choose(kind: str, n_dofs: int) -> str:
     return kind
 
 
-def _solve_kept(ksp, keep, b, x) -> int:
+def _solve_kept(ksp, keep, b, x, guess: bool = False) -> int:
     """Solve with ``ksp`` on the rows ``keep`` of b and x (all rows if None), x = 0 on the
-    others; returns PETSc's converged reason."""
+    others; ``guess``: start a Krylov solve from x as it is (its other rows must be 0 already).
+    Returns PETSc's converged reason."""
+    ksp.setInitialGuessNonzero(guess)
     if keep is None:
         ksp.solve(b, x)
         return ksp.getConvergedReason()
-    x.set(0.0)
+    if not guess:
+        x.set(0.0)
     b_k, x_k = b.getSubVector(keep), x.getSubVector(keep)
     ksp.solve(b_k, x_k)
     b.restoreSubVector(keep, b_k)
@@ -117,8 +120,9 @@ class DirectSolver:
         neg, zero, pos = self.ksp.getPC().getFactorMatrix().getInertia()
         return int(neg), int(zero), int(pos)
 
-    def solve(self, b, x) -> int:
-        """x = A⁻¹ b (0 on the rows left out); returns PETSc's converged reason."""
+    def solve(self, b, x, guess: bool = False) -> int:
+        """x = A⁻¹ b (0 on the rows left out); returns PETSc's converged reason. ``guess`` is
+        for the Krylov solver's interface (a direct solve needs no starting point)."""
         return _solve_kept(self.ksp, self.keep, b, x)
 
     def destroy(self) -> None:
@@ -285,9 +289,11 @@ class BlockKrylov:
         self.ksp.setOperators(A, A)
         self.ksp.getPC().setFieldSplitSchurPreType(PETSc.PC.SchurPreType.USER, self.Sp)
 
-    def solve(self, b, x) -> int:
-        """x ≈ A⁻¹ b to ``rtol`` (0 on the rows left out); returns PETSc's converged reason."""
-        return _solve_kept(self.ksp, self.keep, b, x)
+    def solve(self, b, x, guess: bool = False) -> int:
+        """x ≈ A⁻¹ b to ``rtol`` (0 on the rows left out), from x if ``guess``; returns PETSc's
+        converged reason."""
+        guess = guess and bool(np.isfinite(x.norm()))  # not from a failed solve's debris
+        return _solve_kept(self.ksp, self.keep, b, x, guess)
 
     def destroy(self) -> None:
         for obj in (self.ksp, self.M, self.Sp, self.is_u, self.is_p, self.nullspace, self._A,
