@@ -165,13 +165,8 @@ def solve_scene(spec: SceneSpec, scene, comm: MPI.Comm = MPI.COMM_WORLD, progres
     finally:
         if mech is not None:
             mech.destroy()
-    thin = [a for a in (scene.path.neck_radii if scene.path is not None else ()) if a < THIN_NECK]
-    if need_mechanics and thin and spec.mesh.neck_fillet == 0.0:
-        warnings.append(
-            f"{len(thin)} neck(s) on the path are thinner than {THIN_NECK} R (the thinnest "
-            f"{min(thin):.3g} R) and have sharp rims: there ΔΩ/Ω0 depends on the rim and does "
-            "not converge under neck refinement; rounded rims (mesh.neck_fillet, 0.1–0.2 R) "
-            "give a converged answer")
+    if need_mechanics:
+        warnings.extend(_thin_neck_warning(spec, scene))
     fields = {}
     if spec.outputs.fields:
         t0 = time.perf_counter()
@@ -221,6 +216,22 @@ def solve_scene(spec: SceneSpec, scene, comm: MPI.Comm = MPI.COMM_WORLD, progres
                 "resistance_bound": "Ω_h ≤ Ω (conforming energy: conductance over-estimated)"},
         fields=fields, warnings=warnings,
     )
+
+
+def _thin_neck_warning(spec: SceneSpec, scene) -> list[str]:
+    """The warning for sharp necks thinner than :data:`THIN_NECK` on the path, if any."""
+    from .geometry.fillet import FilletUnsupported, check_fillets
+    thin = [a for a in (scene.path.neck_radii if scene.path is not None else ()) if a < THIN_NECK]
+    if not thin or spec.mesh.neck_fillet > 0.0:
+        return []
+    advice = "rounded rims (mesh.neck_fillet, 0.1–0.2 R) give a converged answer"
+    try:
+        check_fillets(scene, spec.mesh.symmetry, 0.1)
+    except FilletUnsupported as exc:
+        advice = f"rounded rims would, but this scene cannot have them here ({exc})"
+    return [f"{len(thin)} neck(s) on the path are thinner than {THIN_NECK} R (the thinnest "
+            f"{min(thin):.3g} R) and have sharp rims: there ΔΩ/Ω0 depends on the rim and does "
+            f"not converge under neck refinement; {advice}"]
 
 
 def _locate_mode(mech, scene) -> dict:
