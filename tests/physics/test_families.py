@@ -95,6 +95,16 @@ def test_thin_sharp_necks_are_flagged():
     assert not any("sharp rims" in w for w in thick.warnings)
 
 
+def test_thin_neck_warning_says_when_rims_cannot_be_rounded():
+    """A random cluster's thin necks get the warning without advice it could not follow (its
+    fillet rings reach other droplets, which the submit check refuses)."""
+    from lmee_hpc.geometry import build_scene
+    from lmee_hpc.pipeline import _thin_neck_warning
+    s = spec({"family": "random", "Lx": 6.0, "Ly": 6.0, "Lz": 6.0, "phi": 0.35, "seed": 0})
+    (warning,) = _thin_neck_warning(s, build_scene(s.geometry))
+    assert "cannot have them here" in warning and "would reach droplet" in warning
+
+
 @pytest.mark.xfail(strict=True, reason="measured: k = 1.9 gives ΔΩ/Ω0 = 0.780 > λ² − 1 at "
                    "λ = 1.3 (h = 0.4 R; k = 1.2, 1.5, 1.7: 0.674, 0.662, 0.661), and already "
                    "0.229 > 0.21 at λ = 1.1 on a stable state, growing under neck refinement; "
