@@ -118,8 +118,8 @@ def test_linear_chains_decrease_with_k():
     0.05 R (neck radius 0.31 R; λ² − 1 = 0.21), Ω0·σR rising 3.443 → 3.468 → 3.481 as the
     energy bound says it must: the constriction-dominated chain thins at its neck faster than a
     wire. The excess is the sharp rim of the neck (the soft-solid model gives it too: 0.2275):
-    rounding the rim by ρ = 0.05, 0.1, 0.15, 0.2 R gives 0.2131, 0.2043, 0.2012, 0.1991, mesh-
-    converged. With ρ = 0.1 R all four lie below λ² − 1 (test above) but k = 1.9 stays above
+    rounding the rim by ρ = 0.05, 0.1, 0.15, 0.2 R gives 0.2131, 0.2043, 0.2012, 0.1991 (at
+    ρ = 0.1 R converged under neck refinement, test above). With ρ = 0.1 R all four lie below λ² − 1 (test above) but k = 1.9 stays above
     k = 1.7; with ρ = 0.2 R the two are equal within the discretisation error (±1e-3 at
     λ = 1.3; bench/RESULTS.md). Kept as a strict xfail so that a change that makes it pass is
     noticed."""
