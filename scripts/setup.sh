@@ -1,9 +1,13 @@
 #!/usr/bin/env bash
 # Set up lmee_hpc on Debian 12 (DOLFINx 0.5.2) or Debian 13 (DOLFINx 0.9.0).
 #
-#   sudo scripts/setup.sh            # runtime only
-#   sudo scripts/setup.sh --test     # also the test tools (pytest, PostgreSQL driver)
-#   sudo scripts/setup.sh --bench    # also the peer code of the benchmarks (FElupe; bench/)
+#   bash scripts/setup.sh              # runtime only
+#   bash scripts/setup.sh --postgres   # also the PostgreSQL driver (psycopg)
+#   bash scripts/setup.sh --test       # also the test tools (pytest, PostgreSQL driver)
+#   bash scripts/setup.sh --bench      # also the peer code of the benchmarks (FElupe; bench/)
+#
+# Run it as root (no sudo needed) or as a user: a user's call runs only apt-get through sudo, and
+# only when Debian packages are missing; everything else (the .venv) belongs to the caller.
 #
 # 1. Installs Debian's FEniCSx stack (DOLFINx, PETSc with MUMPS and hypre, petsc4py, mpi4py, h5py,
 #    gmsh) and an optimised BLAS when /usr/bin/python3 cannot import dolfinx or OpenBLAS is missing.
@@ -15,7 +19,13 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 want_test=0
 want_bench=0
-for a in "$@"; do case $a in --test) want_test=1;; --bench) want_bench=1;; *) echo "setup.sh: unknown option $a" >&2; exit 2;; esac; done
+want_pg=0
+for a in "$@"; do
+  case $a in
+    --test) want_test=1;; --bench) want_bench=1;; --postgres) want_pg=1;;
+    *) echo "setup.sh: unknown option $a (--postgres, --test, --bench)" >&2; exit 2;;
+  esac
+done
 
 apt_pkgs=(python3-dolfinx-real python3-petsc4py-real python3-mpi4py python3-h5py python3-gmsh
           python3-venv python3-pip python3-scipy python3-matplotlib python3-networkx python3-yaml
@@ -23,11 +33,19 @@ apt_pkgs=(python3-dolfinx-real python3-petsc4py-real python3-mpi4py python3-h5py
 missing=()
 for p in "${apt_pkgs[@]}"; do dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "ok installed" || missing+=("$p"); done
 if ((${#missing[@]})); then
-  [ "$(id -u)" = 0 ] || { echo "setup.sh: needs root to apt-get install: ${missing[*]}" >&2; exit 1; }
+  if [ "$(id -u)" = 0 ]; then
+    as_root=(env DEBIAN_FRONTEND=noninteractive)
+  elif command -v sudo >/dev/null; then
+    as_root=(sudo env DEBIAN_FRONTEND=noninteractive)
+  else
+    echo "setup.sh: Debian packages are missing and there is no sudo: run as root" \
+         "'apt-get update && apt-get install -y --no-install-recommends ${missing[*]}'," \
+         "or run this script as root" >&2
+    exit 1
+  fi
   echo "setup.sh: apt-get install ${missing[*]}"
-  export DEBIAN_FRONTEND=noninteractive
-  apt-get update -qq
-  apt-get install -y -qq --no-install-recommends "${missing[@]}" >/dev/null
+  "${as_root[@]}" apt-get update -qq
+  "${as_root[@]}" apt-get install -y -qq --no-install-recommends "${missing[@]}" >/dev/null
 fi
 /usr/bin/python3 -c "import dolfinx" || { echo "setup.sh: dolfinx does not import after install" >&2; exit 1; }
 
@@ -41,7 +59,8 @@ for m in (numpy, scipy, h5py, mpi4py, matplotlib):
     print(f"{m.__name__}=={m.__version__}")
 PY
 extras=""
-[ $want_test = 1 ] && extras="test"
+[ $want_pg = 1 ] && extras="postgres"
+[ $want_test = 1 ] && extras="${extras:+$extras,}test"
 [ $want_bench = 1 ] && extras="${extras:+$extras,}bench"
 [ -n "$extras" ] && extras="[$extras]"
 stamp=.venv/.lmee-installed$extras

@@ -1,16 +1,17 @@
 #!/usr/bin/env bash
-# Install (as root: scripts/setup.sh --test), start the test services, run the whole test suite:
-# serially, then the MPI-marked physics tests again on 2 ranks.
+# Install (scripts/setup.sh --test: as root, or as a user with sudo for apt-get), start the test
+# services, run the whole test suite: serially, then the MPI-marked physics tests again on 2 ranks.
 #
-#   scripts/test.sh                 # everything
-#   scripts/test.sh tests/physics   # extra arguments go to the serial pytest call
+#   bash scripts/test.sh                 # everything
+#   bash scripts/test.sh tests/physics   # extra arguments go to the serial pytest call
 set -euo pipefail
 cd "$(dirname "$0")/.."
 bash scripts/setup.sh --test
 export OMPI_ALLOW_RUN_AS_ROOT=1 OMPI_ALLOW_RUN_AS_ROOT_CONFIRM=1
 export OPENBLAS_NUM_THREADS=1 OMP_NUM_THREADS=1 PYTHONDONTWRITEBYTECODE=1
 # Services the tests use (PostgreSQL, Slurm) are started by scripts/test-services.sh when this runs
-# as root; it prints the environment (LMEE_TEST_PG_URL, ...) to use. Without root those tests skip.
+# as root; it prints the environment (LMEE_TEST_PG_URL, ...) to use. Run as a user, those tests
+# skip (or use a server given by LMEE_TEST_PG_URL).
 if [ -f scripts/test-services.sh ]; then
   eval "$(bash scripts/test-services.sh)"
 fi
