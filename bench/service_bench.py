@@ -124,8 +124,9 @@ def bench_query(out: Path, n: int) -> list[tuple[str, float, str]]:
         for i0 in range(0, n, chunk):
             ids = [f"{i:064x}" for i in range(i0, min(n, i0 + chunk))]
             s.execute(insert(Run), [dict(run_id=r, seq=i0 + j, job_id="j" * 64, family="sawtooth",
-                                         scene="{}", params={"k": 1 + (i0 + j) % 90 / 100,
-                                                             "theta": 10.0 + (i0 + j) % 70, "n": 4},
+                                         scene="{}", result_format=1,
+                                         params={"k": 1 + (i0 + j) % 90 / 100,
+                                                 "theta": 10.0 + (i0 + j) % 70, "n": 4},
                                          state="DONE", attempts=1, max_attempts=3, created_at=now)
                                     for j, r in enumerate(ids)])
             s.execute(insert(JobRun), [dict(job_id="j" * 64, run_id=r, position=i0 + j,

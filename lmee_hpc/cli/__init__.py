@@ -7,7 +7,8 @@ Exit codes:
 0      success
 1      runs ended FAILED or CANCELLED (``lmee run``), or a worker error
 2      usage error, invalid job spec or invalid ``--where`` expression
-3      database error: unreachable, or a schema version other than this lmee's
+3      database error: unreachable, its driver not installed, or a schema revision other than
+       this lmee's (an older one: ``lmee db upgrade``)
 4      a job or run reference matched nothing
 143    the worker was stopped by SIGTERM/SIGINT (its run went back to the queue)
 =====  =========================================================================
@@ -18,7 +19,7 @@ from __future__ import annotations
 
 def get_app():
     """The Typer application with every command registered."""
-    from . import commands, inspect, report  # noqa: F401 - registers the commands
+    from . import commands, db, inspect, report  # noqa: F401 - registers the commands
     from . import slurm  # noqa: F401 - lmee slurm
     from .app import app
 

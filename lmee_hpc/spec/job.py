@@ -201,8 +201,14 @@ class JobSpec(Strict):
     # ---------------------------------------------------------------------------------------
 
     def job_id(self) -> str:
-        """sha256 of the canonical job spec (name included): the same file twice → same job."""
-        return hashlib.sha256(("lmee-job:" + canonical_json(self.model_dump(mode="json")))
+        """sha256 of the canonical job spec (name included): the same file twice → same job.
+
+        From result format 2 on the format is part of it (format 1 ids are as they always were),
+        so a job file submitted again after a format change is a new job with new runs, beside
+        the old one, instead of "already submitted".
+        """
+        tag = "lmee-job:" if RESULT_FORMAT_VERSION == 1 else f"lmee-job:v{RESULT_FORMAT_VERSION}:"
+        return hashlib.sha256((tag + canonical_json(self.model_dump(mode="json")))
                               .encode()).hexdigest()
 
     def expand(self) -> list["RunPlan"]:
@@ -272,7 +278,7 @@ class JobSpec(Strict):
                 params["level"] = level
             canon = canonical_json(scene.model_dump(mode="json"))
             plans.append(RunPlan(index=index, scene=scene, params=params, canonical=canon,
-                                 run_id=run_id_of(canon)))
+                                 run_id=run_id_of(canon), result_format=RESULT_FORMAT_VERSION))
         if errors:
             more = "" if len(errors) < _MAX_REPORTED_ERRORS else "\n(further errors not shown)"
             raise SpecInvalid("\n".join(errors[:_MAX_REPORTED_ERRORS]) + more)
@@ -307,6 +313,7 @@ class RunPlan:
         params: family parameters and swept values, flat, under the spec's own names.
         canonical: canonical JSON of the scene (sorted keys, defaults filled in).
         run_id: sha256 of ``canonical`` and the result-format version.
+        result_format: that version (:data:`lmee_hpc.RESULT_FORMAT_VERSION`), stored with the run.
     """
 
     index: int
@@ -314,6 +321,7 @@ class RunPlan:
     params: dict[str, Any] = field(hash=False)
     canonical: str
     run_id: str
+    result_format: int
 
 
 # --------------------------------------------------------------------------------------------

@@ -1,4 +1,7 @@
-"""Engine and schema checks: SQLite (default, ``sqlite:///lmee.db``) or PostgreSQL by URL.
+"""Engines and opening a database: SQLite (default, ``sqlite:///lmee.db``) or PostgreSQL by URL.
+
+:func:`open_store` creates a new database, or checks that an existing one is at this lmee's
+schema revision (:mod:`lmee_hpc.store.migrate`; ``lmee db upgrade`` migrates).
 
 SQLite connections get ``journal_mode=WAL``, ``busy_timeout`` and ``foreign_keys=ON`` in a connect
 hook; write transactions start with ``BEGIN IMMEDIATE`` (so two workers never both read "queued"
@@ -15,25 +18,43 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Iterator
 
-from sqlalchemy import Engine, create_engine, event, inspect, select
+from sqlalchemy import Engine, create_engine, event
 from sqlalchemy.engine import make_url
 from sqlalchemy.exc import ArgumentError
 from sqlalchemy.orm import Session, sessionmaker
-
-from .models import SCHEMA_VERSION, Base, Meta
 
 DEFAULT_URL = "sqlite:///lmee.db"
 BUSY_TIMEOUT_MS = 60000
 
 
 class StoreError(Exception):
-    """The database cannot be used: bad URL, unreachable, or a schema from another version."""
+    """The database cannot be used: bad URL, driver missing, unreachable, or another schema."""
 
     exit_code = 3
 
 
 class SchemaMismatch(StoreError):
-    """The database was written by an older or newer lmee schema."""
+    """The database is at another schema revision than this lmee (or is not an lmee database)."""
+
+
+#: pip requirement of each database driver (DBAPI module) an lmee URL may name.
+_DRIVER_PACKAGES = {"psycopg": "psycopg[binary]", "psycopg2": "psycopg2-binary",
+                    "pg8000": "pg8000", "asyncpg": "asyncpg"}
+
+
+def _missing_driver(url: str, exc: ImportError) -> str:
+    """One line: which driver the URL needs, and how to install it (password masked)."""
+    u = make_url(url)
+    module = exc.name or u.get_driver_name()
+    if module == "psycopg":
+        how = ("install the extra: `pip install '.[postgres]'` in the lmee_hpc source folder "
+               "(or `bash scripts/setup.sh --postgres` there)")
+    else:
+        how = f"install it: `pip install '{_DRIVER_PACKAGES.get(module, module)}'`"
+    what = "is not installed" if isinstance(exc, ModuleNotFoundError) else \
+        f"does not import ({mask_text(str(exc), url).splitlines()[0] if str(exc) else '?'})"
+    return (f"the database driver {module!r} of {u.drivername} URLs ({mask_url(url)}) {what}: "
+            f"{how}")
 
 
 def resolve_url(url: str | None = None) -> str:
@@ -95,13 +116,17 @@ def make_engine(url: str | None = None, echo: bool = False) -> Engine:
             parent = Path(u.database).expanduser().resolve().parent
             if not parent.is_dir():
                 raise StoreError(f"folder of the database does not exist: {parent}")
-        engine = create_engine(url, echo=echo, connect_args={"check_same_thread": False,
-                                                             "timeout": BUSY_TIMEOUT_MS / 1000})
-        _sqlite_hooks(engine)
+        kw = dict(connect_args={"check_same_thread": False, "timeout": BUSY_TIMEOUT_MS / 1000})
     elif u.get_backend_name() == "postgresql":
-        engine = create_engine(url, echo=echo, pool_pre_ping=True, pool_size=2, max_overflow=4)
+        kw = dict(pool_pre_ping=True, pool_size=2, max_overflow=4)
     else:
         raise StoreError(f"unsupported database {u.get_backend_name()!r} (sqlite or postgresql)")
+    try:
+        engine = create_engine(url, echo=echo, **kw)  # imports the driver
+    except ImportError as exc:
+        raise StoreError(_missing_driver(url, exc)) from None
+    if u.get_backend_name() == "sqlite":
+        _sqlite_hooks(engine)
     return engine
 
 
@@ -151,7 +176,10 @@ def default_results_root(url: str) -> Path:
 
 def open_store(url: str | None = None, results_root: str | Path | None = None,
                create: bool = True) -> Store:
-    """Open (and on first use create) the database; check its schema version.
+    """Open (and on first use create) the database; check that it is at this lmee's revision.
+
+    A database at another revision is refused, never migrated here: ``lmee db upgrade``
+    (:func:`lmee_hpc.store.migrate.upgrade`) is the one place that changes tables.
 
     Args:
         url: database URL (default ``$LMEE_DB`` or ``sqlite:///lmee.db``).
@@ -160,10 +188,13 @@ def open_store(url: str | None = None, results_root: str | Path | None = None,
         create: create the tables in an empty database; if False an empty database is an error.
 
     Raises:
-        SchemaMismatch: the database holds an older or newer schema, or tables that are not ours.
-        StoreError: the database cannot be reached.
+        SchemaMismatch: the database is at an older revision (``lmee db upgrade``), a newer one,
+            or holds tables that are not ours.
+        StoreError: the database cannot be reached, or its driver is not installed.
     """
     from sqlalchemy.exc import OperationalError, SQLAlchemyError
+
+    from . import migrate
 
     url = resolve_url(url)
     u = make_url(url)
@@ -173,17 +204,11 @@ def open_store(url: str | None = None, results_root: str | Path | None = None,
     engine = make_engine(url)
     try:
         with engine.connect() as conn:
-            tables = set(inspect(conn).get_table_names())
-        if not tables:
+            state = migrate.check(conn, url)
+        if state.status == "empty":
             if not create:
-                raise StoreError(f"{mask_url(url)} holds no lmee database (submit a job first)")
-            with sessionmaker(engine.execution_options(lmee_begin="IMMEDIATE"))() as s, \
-                    s.begin():
-                Base.metadata.create_all(s.connection())
-                if s.get(Meta, "schema_version") is None:
-                    s.add(Meta(key="schema_version", value=str(SCHEMA_VERSION)))
-        else:
-            check_schema(engine, url, tables)
+                raise StoreError(migrate.refusal(url, state))
+            migrate.create(engine, url)
     except OperationalError as exc:
         engine.dispose()
         raise StoreError(f"cannot open {mask_url(url)}: "
@@ -192,32 +217,8 @@ def open_store(url: str | None = None, results_root: str | Path | None = None,
         engine.dispose()
         raise StoreError(f"database error on {mask_url(url)}: "
                          f"{mask_text(str(exc), url).splitlines()[0]}") from None
+    except StoreError:
+        engine.dispose()
+        raise
     root = Path(results_root).resolve() if results_root else default_results_root(url)
     return Store(engine=engine, url=url, results_root=root)
-
-
-def check_schema(engine: Engine, url: str, tables: set[str] | None = None) -> None:
-    """Refuse a database whose schema version differs from :data:`SCHEMA_VERSION`."""
-    if tables is None:
-        with engine.connect() as conn:
-            tables = set(inspect(conn).get_table_names())
-    if "lmee_meta" not in tables:
-        raise SchemaMismatch(
-            f"{mask_url(url)} has tables but no lmee schema version: it was written by an "
-            f"lmee older than schema version 1, or by another program. Use a new database "
-            f"(--db) or move this one aside.")
-    with Session(engine) as s:
-        row = s.scalar(select(Meta.value).where(Meta.key == "schema_version"))
-    found = int(row) if row is not None and row.isdigit() else None
-    if found == SCHEMA_VERSION:
-        return
-    if found is None:
-        raise SchemaMismatch(f"{mask_url(url)}: unreadable schema version {row!r}")
-    if found < SCHEMA_VERSION:
-        raise SchemaMismatch(
-            f"{mask_url(url)} uses schema version {found}, older than this lmee "
-            f"(schema {SCHEMA_VERSION}). Results from it stay readable with the lmee that wrote "
-            f"it; for new work use a new database (--db), or move this one aside.")
-    raise SchemaMismatch(
-        f"{mask_url(url)} uses schema version {found}, newer than this lmee (schema "
-        f"{SCHEMA_VERSION}): upgrade lmee_hpc to use it.")

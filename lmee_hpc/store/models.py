@@ -12,9 +12,11 @@ from typing import Any
 from sqlalchemy import JSON, Boolean, Float, ForeignKey, Index, Integer, String, Text
 from sqlalchemy.orm import DeclarativeBase, Mapped, mapped_column
 
-#: Version of the SQL layout. Bump on every change of a table; older or newer databases are
-#: refused by :func:`lmee_hpc.store.engine.open_store`.
-SCHEMA_VERSION = 2
+#: ``lmee_meta.schema_version`` of every database from revision 0002 on: 3 means "the Alembic
+#: revision in ``alembic_version`` decides" (lmee_hpc.store.migrate). Never bump it again: a change
+#: of a table is a new revision (docs/developer-migrations.md). It stays in ``lmee_meta`` so that
+#: the lmee releases before migrations (schema version 2) refuse such a database as newer.
+SCHEMA_VERSION = 3
 
 #: Run states.
 QUEUED, RUNNING, DONE, FAILED, CANCELLED = "QUEUED", "RUNNING", "DONE", "FAILED", "CANCELLED"
@@ -60,6 +62,7 @@ class Run(Base):
     job_id: Mapped[str] = mapped_column(ForeignKey("jobs.job_id"))  # first job that asked for it
     family: Mapped[str] = mapped_column(String(32), index=True)
     scene: Mapped[str] = mapped_column(Text)                # canonical scene JSON
+    result_format: Mapped[int] = mapped_column(Integer)     # RESULT_FORMAT_VERSION of run_id
     params: Mapped[dict[str, Any]] = mapped_column(JSON)
     output_dir: Mapped[str | None] = mapped_column(Text)
     state: Mapped[str] = mapped_column(String(16), default=QUEUED)

@@ -27,7 +27,7 @@ RESULT_COLUMNS = {name: getattr(Result, name) for name in (
 RUN_COLUMNS = {"run_id": Run.run_id, "job_id": JobRun.job_id, "job": Job.name,
                "family": Run.family, "state": Run.state, "attempts": Run.attempts,
                "failure_class": Run.failure_class, "failure_message": Run.failure_message,
-               "worker": Run.worker}
+               "worker": Run.worker, "result_format": Run.result_format}
 _STR_COLUMNS = {"run_id", "job_id", "job", "family", "state", "failure_class",
                 "failure_message", "worker"}
 #: How the error estimate was made; "none" for a DONE run without one (NULL in the table).
@@ -35,7 +35,8 @@ ERROR_METHOD = case((Run.state == "DONE", func.coalesce(Result.error_method, "no
                     else_=Result.error_method)
 
 ROW_KEYS = (["run_id", "job_id", "job", "family", "params", "state", "attempts", "failure_class",
-             "failure_message"] + list(RESULT_COLUMNS) + ["error_method", "arrays_path"])
+             "failure_message", "result_format"] + list(RESULT_COLUMNS)
+            + ["error_method", "arrays_path"])
 
 DEFAULT_TABLE_COLUMNS = ["run_id", "job", "family", "params", "state", "gauge_factor", "gamma",
                          "dR_at_lambda_max", "error_estimate", "error_method", "wall_time_s"]
@@ -119,8 +120,8 @@ def query_rows(store: Store, jobs: Iterable[str] = (), families: Iterable[str] =
     fixed = {"run_id": Run.run_id, "job_id": JobRun.job_id, "job": Job.name,
              "family": Run.family, "state": Run.state}
     optional = {"attempts": Run.attempts, "failure_class": Run.failure_class,
-                "failure_message": Run.failure_message, **RESULT_COLUMNS,
-                "error_method": ERROR_METHOD, "arrays_path": Result.arrays_path}
+                "failure_message": Run.failure_message, "result_format": Run.result_format,
+                **RESULT_COLUMNS, "error_method": ERROR_METHOD, "arrays_path": Result.arrays_path}
     picked = {k: c for k, c in optional.items() if want is None or k in want}
     param_cols = set() if want is None else {c for c in want if c not in fixed and c not in
                                              optional and c != "params" and

@@ -66,6 +66,12 @@ class Claim:
     lease_s: float
 
 
+def _format() -> int:
+    from .. import RESULT_FORMAT_VERSION  # read at each call (tests change it)
+
+    return RESULT_FORMAT_VERSION
+
+
 def _pg(store: Store) -> bool:
     return store.dialect == "postgresql"
 
@@ -120,8 +126,9 @@ def _submit_once(store, job, plans, source, output_dir) -> SubmitReport:
         s.flush()
         seq0 = (s.scalar(select(func.max(Run.seq))) or 0) + 1
         new = [dict(run_id=p.run_id, seq=seq0 + n, job_id=job_id, family=job.geometry.family,
-                    scene=p.canonical, params=p.params, output_dir=output_dir, state=QUEUED,
-                    attempts=0, max_attempts=job.max_attempts, created_at=now)
+                    scene=p.canonical, result_format=p.result_format, params=p.params,
+                    output_dir=output_dir, state=QUEUED, attempts=0,
+                    max_attempts=job.max_attempts, created_at=now)
                for n, p in enumerate(q for q in plans if q.run_id not in existing)]
         for i in range(0, len(new), _CHUNK):
             s.execute(insert(Run), new[i:i + _CHUNK])
@@ -196,7 +203,11 @@ def requeue_slurm_ended(store: Store, ended: dict[str, str]) -> int:
 
 def claim(store: Store, worker: str, lease_s: float, job_ids: Iterable[str] | None = None,
           slurm_job: str | None = None) -> Claim | None:
-    """Atomically take the oldest queued run (expired leases are requeued first).
+    """Atomically take the oldest queued run of this lmee's result format (expired leases are
+    requeued first).
+
+    Runs queued by an lmee of another :data:`lmee_hpc.RESULT_FORMAT_VERSION` are left alone:
+    their ids promise results of that format, which this pipeline does not make.
 
     SQLite: the whole step runs under ``BEGIN IMMEDIATE`` (one writer at a time). PostgreSQL:
     ``SELECT … FOR UPDATE SKIP LOCKED``, so concurrent workers never wait on each other's row.
@@ -215,7 +226,7 @@ def claim(store: Store, worker: str, lease_s: float, job_ids: Iterable[str] | No
     now = time.time()
     with store.write() as s:
         requeue_expired(store, s, now)
-        q = select(Run).where(Run.state == QUEUED)
+        q = select(Run).where(Run.state == QUEUED, Run.result_format == _format())
         if job_ids is not None:
             q = q.where(Run.run_id.in_(select(JobRun.run_id).where(JobRun.job_id.in_(list(job_ids)))))
         q = q.order_by(Run.seq).limit(1)
@@ -446,9 +457,10 @@ def running(store: Store) -> list[dict[str, Any]]:
 
 
 def pending_count(store: Store, job_ids: Iterable[str] | None = None) -> int:
-    """Runs (of ``job_ids``, or all) still QUEUED or RUNNING."""
+    """Runs (of ``job_ids``, or all) of this lmee's result format still QUEUED or RUNNING."""
     with store.read() as s:
-        q = select(func.count()).select_from(Run).where(Run.state.in_([QUEUED, RUNNING]))
+        q = select(func.count()).select_from(Run).where(Run.state.in_([QUEUED, RUNNING]),
+                                                        Run.result_format == _format())
         if job_ids is not None:
             q = q.where(Run.run_id.in_(select(JobRun.run_id).where(JobRun.job_id.in_(list(job_ids)))))
         return s.scalar(q)

@@ -123,12 +123,17 @@ def test_old_schema_database_refused(db, tmp_path):
     import sqlite3
     url, path = db
     con = sqlite3.connect(path)
-    con.execute("UPDATE lmee_meta SET value = '0'")
+    con.execute("UPDATE alembic_version SET version_num = '0001'")
     con.commit()
     con.close()
-    for cmd in (["status"], ["query"], ["submit", write_job(tmp_path, name="n")]):
+    before = snapshot(path)
+    for cmd in (["status"], ["query"], ["submit", write_job(tmp_path, name="n")],
+                ["cancel", "--job", "base"]):
         r = invoke(*cmd, "--db", url)
-        assert r.exit_code == 3 and "older" in r.output, r.output
+        assert r.exit_code == 3 and "older" in r.output and "lmee db upgrade" in r.output, \
+            r.output
+        assert len(r.output.strip().splitlines()) == 1, r.output
+    assert snapshot(path) == before
 
 
 def test_status_and_query_import_no_mpi_petsc_dolfinx(db):
@@ -196,7 +201,8 @@ def test_where_injection_is_usage_error_and_changes_nothing(db, expr):
 def test_password_never_printed(tmp_path):
     url = "postgresql+psycopg://alice:TopSecret42@127.0.0.1:1/nowhere"
     for args in (["status", "--db", url], ["query", "--db", url],
-                 ["submit", write_job(tmp_path, name="pw"), "--db", url]):
+                 ["submit", write_job(tmp_path, name="pw"), "--db", url],
+                 ["db", "current", "--db", url], ["db", "upgrade", "--db", url]):
         r = lmee(*args)
         assert r.returncode == 3, (r.stdout, r.stderr)
         assert "TopSecret42" not in r.stdout + r.stderr and "***" in r.stderr
@@ -254,5 +260,5 @@ def test_worker_rejects_bad_ranks_per_run(tmp_path):
 def test_help_lists_commands():
     r = subprocess.run([str(LMEE), "--help"], capture_output=True, text=True)
     for cmd in ("submit", "worker", "status", "query", "report", "cancel", "retry", "schema",
-                "run"):
+                "run", "db"):
         assert cmd in r.stdout

@@ -10,7 +10,7 @@ from sqlalchemy import func, select, text
 from lmee_hpc.spec.job import job_from_data
 from lmee_hpc.store import queue
 from lmee_hpc.store.engine import SchemaMismatch, open_store
-from lmee_hpc.store.models import CurvePoint, Job, JobRun, Meta, Result, Run
+from lmee_hpc.store.models import CurvePoint, Job, JobRun, Result, Run
 from lmee_hpc.store.records import curve_rows, result_row
 
 import standin
@@ -185,24 +185,6 @@ def test_job_counts_and_finished(store):
     (row,) = queue.job_counts(store)
     assert (row["DONE"], row["QUEUED"], row["total"]) == (1, 1, 2)
     assert not queue.job_finished(store, [job.job_id()])
-
-
-def test_schema_version_refusal(db_url, tmp_path):
-    st = open_store(db_url, tmp_path)
-    with st.write() as s:
-        s.get(Meta, "schema_version").value = "0"
-    st.dispose()
-    with pytest.raises(SchemaMismatch, match="older"):
-        open_store(db_url, tmp_path)
-    from sqlalchemy import create_engine
-
-    from lmee_hpc.store.engine import resolve_url
-    eng = create_engine(resolve_url(db_url))
-    with eng.begin() as c:
-        c.execute(text("UPDATE lmee_meta SET value = '99' WHERE key = 'schema_version'"))
-    eng.dispose()
-    with pytest.raises(SchemaMismatch, match="newer"):
-        open_store(db_url, tmp_path)
 
 
 def test_foreign_tables_refused(db_url, tmp_path):
