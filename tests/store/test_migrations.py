@@ -10,6 +10,7 @@ version 2, result format 1) through its own CLI with the stand-in pipeline::
     lmee worker --pipeline standin:run_scene --max-runs 1 --job oldfail
 
 (2 runs DONE, 1 QUEUED, 1 FAILED). ``query.json`` is that lmee's ``lmee query -f json`` of it.
+The absolute paths it stored (spec source, logs, HDF5 files) were then made relative, in both.
 On PostgreSQL the same rows go into tables made from ``postgresql.sql``: the DDL that commit's
 ``create_all`` emits for PostgreSQL.
 """
