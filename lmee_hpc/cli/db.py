@@ -39,10 +39,9 @@ def upgrade(db: DbOpt = None,
         typer.echo(f"{rep.url}: upgraded from revision {rep.before} to {rep.after} "
                    f"(applied {', '.join(rep.applied)})")
     for fmt, n in sorted(rep.pending_other_format.items()):
-        typer.echo(f"note: {n} queued or running runs have result format {fmt}; this lmee_hpc "
-                   f"makes format {RESULT_FORMAT_VERSION} and does not run them (lmee cancel "
-                   f"them, or submit their jobs again for format {RESULT_FORMAT_VERSION} runs)",
-                   err=True)
+        typer.echo(f"note: {n} queued or running run(s) have result format {fmt}; this lmee_hpc "
+                   f"makes format {RESULT_FORMAT_VERSION} and its workers do not run them (lmee "
+                   f"cancel them, or submit their jobs again)", err=True)
 
 
 @db_app.command()

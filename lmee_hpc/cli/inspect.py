@@ -25,7 +25,8 @@ def status(db: DbOpt = None, job: JobOpt = None,
     """
     from ..slurm import reconcile
     from ..store import open_store
-    from ..store.queue import job_counts, resolve_jobs
+    from .. import RESULT_FORMAT_VERSION
+    from ..store.queue import job_counts, other_format_pending, resolve_jobs
     from ..store.queue import running as running_runs
     from .slurm import status_rows
 
@@ -38,10 +39,15 @@ def status(db: DbOpt = None, job: JobOpt = None,
         requeued = reconcile(store)
         rows = job_counts(store, ids)
         live = running_runs(store) if running else []
+        other = other_format_pending(store)
     finally:
         store.dispose()
     if requeued:
         typer.echo(f"requeued {requeued} run(s) whose worker's Slurm job had ended", err=True)
+    for fmt, n in sorted(other.items()):
+        typer.echo(f"note: {n} queued or running run(s) have result format {fmt}; this lmee_hpc "
+                   f"makes format {RESULT_FORMAT_VERSION} and its workers do not run them (lmee "
+                   f"cancel them, or submit their jobs again)", err=True)
     slurm_rows = status_rows(store.results_root, [r["job_id"] for r in rows])
     for r in rows:
         r["created"] = time.strftime("%Y-%m-%d %H:%M", time.localtime(r["created_at"]))

@@ -36,11 +36,12 @@ from pathlib import Path
 from typing import Iterator
 
 from sqlalchemy import (Column, Connection, Engine, MetaData, PrimaryKeyConstraint, String, Table,
-                        func, insert, inspect, select, text)
+                        insert, inspect, select, text)
 from sqlalchemy.engine import make_url
 
 from .engine import SchemaMismatch, StoreError, make_engine, mask_url, resolve_url
-from .models import SCHEMA_VERSION, Base, Meta, Run
+from .models import SCHEMA_VERSION, Base, Meta
+from .queue import other_format_pending
 
 MIGRATIONS = Path(__file__).resolve().with_name("migrations")
 VERSION_TABLE = "alembic_version"
@@ -236,7 +237,8 @@ class UpgradeReport:
         backup: the copy of an SQLite file made before migrating, if any.
         applied: revisions applied, oldest first.
         pending_other_format: queued or running runs whose result format is not this lmee's
-            (:data:`lmee_hpc.RESULT_FORMAT_VERSION`), by format; this lmee's workers skip them.
+            (:data:`lmee_hpc.RESULT_FORMAT_VERSION`), by format; this lmee's workers skip them
+            (:func:`lmee_hpc.store.queue.other_format_pending`).
     """
 
     url: str
@@ -327,7 +329,7 @@ def upgrade(url: str | None = None, backup: bool = True) -> UpgradeReport:
                     _check_foreign_keys(conn)
                 elif st.status != "current":
                     raise SchemaMismatch(refusal(url, st))
-        rep.pending_other_format = pending_other_format(engine)
+        rep.pending_other_format = other_format_pending(engine)
         return rep
     finally:
         engine.dispose()
@@ -340,17 +342,6 @@ def _check_foreign_keys(conn: Connection) -> None:
     if bad:
         raise StoreError(f"the upgrade would leave {len(bad)} rows with broken references "
                          f"(first: table {bad[0][0]}, row {bad[0][1]}); nothing was changed")
-
-
-def pending_other_format(engine: Engine) -> dict[int, int]:
-    """Queued or running runs of another result format than this lmee's, by format."""
-    from .. import RESULT_FORMAT_VERSION
-
-    with engine.connect() as conn:
-        rows = conn.execute(select(Run.result_format, func.count()).where(
-            Run.state.in_(["QUEUED", "RUNNING"]),
-            Run.result_format != RESULT_FORMAT_VERSION).group_by(Run.result_format)).all()
-    return {int(f): int(n) for f, n in rows}
 
 
 def current(url: str | None = None) -> DbState:

@@ -464,3 +464,14 @@ def pending_count(store: Store, job_ids: Iterable[str] | None = None) -> int:
         if job_ids is not None:
             q = q.where(Run.run_id.in_(select(JobRun.run_id).where(JobRun.job_id.in_(list(job_ids)))))
         return s.scalar(q)
+
+
+def other_format_pending(store_or_engine) -> dict[int, int]:
+    """Queued or running runs of another result format than this lmee's, counted by format
+    (runs this lmee's workers do not claim; see :func:`claim`)."""
+    engine = getattr(store_or_engine, "engine", store_or_engine)
+    with engine.connect() as conn:
+        rows = conn.execute(select(Run.result_format, func.count()).where(
+            Run.state.in_([QUEUED, RUNNING]), Run.result_format != _format())
+            .group_by(Run.result_format)).all()
+    return {int(f): int(n) for f, n in rows}

@@ -316,13 +316,21 @@ def test_runs_of_an_older_result_format_stay_beside_new_ones(store, monkeypatch)
     while (c := queue.claim(store, "w", 30)) is not None:
         claimed.append(c.run_id)
     assert sorted(claimed) == sorted(p.run_id for p in plans2)
-    assert migrate.pending_other_format(store.engine) == {1: 1}
+    assert queue.other_format_pending(store) == {1: 1}
 
     rows = query_rows(store, jobs=["fmt"])
     assert sorted((r["result_format"], r["run_id"]) for r in rows) == sorted(
         [(1, p.run_id) for p in plans1] + [(2, p.run_id) for p in plans2])
     old = query_rows(store, where="result_format == 1")
     assert {r["run_id"] for r in old} == {p.run_id for p in plans1}
+
+    from typer.testing import CliRunner
+
+    from lmee_hpc.cli import get_app
+
+    r = CliRunner().invoke(get_app(), ["status", "--db", store.url])
+    assert r.exit_code == 0, r.output
+    assert "note: 1 queued or running run(s) have result format 1" in r.output
 
 
 def test_revision_tool_writes_the_next_revision(tmp_path, monkeypatch):
