@@ -150,7 +150,8 @@ def test_status_and_query_import_no_mpi_petsc_dolfinx(db):
         "    except SystemExit as e:\n"
         "        assert not e.code, e.code\n"
         "heavy = sorted(m for m in sys.modules if m.split('.')[0] in "
-        "('petsc4py', 'dolfinx', 'mpi4py', 'ufl', 'basix', 'gmsh', 'h5py', 'matplotlib'))\n"
+        "('petsc4py', 'dolfinx', 'mpi4py', 'ufl', 'basix', 'gmsh', 'h5py', 'matplotlib',"
+        " 'alembic'))\n"
         "print('HEAVY', heavy, 'TIME', time.time() - t, file=sys.stderr)\n" % url)
     t0 = time.time()
     r = subprocess.run([sys.executable, "-c", code], env=env(), capture_output=True, text=True,
