@@ -44,8 +44,13 @@ if ((${#missing[@]})); then
     exit 1
   fi
   echo "setup.sh: apt-get install ${missing[*]}"
-  "${as_root[@]}" apt-get update -qq
-  "${as_root[@]}" apt-get install -y -qq --no-install-recommends "${missing[@]}" >/dev/null
+  if ! { "${as_root[@]}" apt-get update -qq &&
+         "${as_root[@]}" apt-get install -y -qq --no-install-recommends "${missing[@]}" >/dev/null; }
+  then
+    echo "setup.sh: apt-get failed; as root run 'apt-get update && apt-get install -y" \
+         "--no-install-recommends ${missing[*]}', then this script again" >&2
+    exit 1
+  fi
 fi
 /usr/bin/python3 -c "import dolfinx" || { echo "setup.sh: dolfinx does not import after install" >&2; exit 1; }
 
