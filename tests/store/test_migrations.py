@@ -26,6 +26,7 @@ import pytest
 from sqlalchemy import Boolean, MetaData, create_engine, select, text
 from sqlalchemy.types import JSON
 
+from lmee_hpc import RESULT_FORMAT_VERSION
 from lmee_hpc.store import migrate, open_store, queue
 from lmee_hpc.store.engine import SchemaMismatch, make_engine, resolve_url
 from lmee_hpc.store.models import Base, Run
@@ -214,24 +215,29 @@ def test_schema2_database_is_upgraded_in_place_and_keeps_its_runs(old_db, tmp_pa
     assert [r.pop("result_format") for r in rows] == [1, 1, 1, 1]
     assert rows == json.loads((DATA / "query.json").read_text())
 
-    # And it works on: the old queued run and a new job, submit → worker → query.
+    # And it works on: a new job, submit → worker → query. The old queued run is run too while
+    # this lmee makes format 1; after a format change it is left alone (and counted in a note).
     spec = write_job(tmp_path, name="new", grid={"k": [1.6, 1.8]})
     r = lmee("submit", spec, "--db", old_db)
     assert r.returncode == 0 and "2 new runs queued" in r.stdout, r.stderr
     w = lmee("worker", "--db", old_db, "--results", tmp_path / "results", "--pipeline",
              "standin:run_scene", "--idle-exit", "--poll", "0.1")
     assert w.returncode == 0, w.stderr
-    assert "3 done, 0 failed" in w.stderr
+    same = RESULT_FORMAT_VERSION == 1
+    assert f"{3 if same else 2} done, 0 failed" in w.stderr
     rows = json.loads(lmee("query", "--db", old_db, "--format", "json").stdout)
-    assert [r["state"] for r in rows] == ["DONE"] * 3 + ["FAILED"] + ["DONE"] * 2
+    assert [r["state"] for r in rows] == (["DONE"] * 2 + ["DONE" if same else "QUEUED"]
+                                          + ["FAILED"] + ["DONE"] * 2)
+    assert [r["result_format"] for r in rows] == [1] * 4 + [RESULT_FORMAT_VERSION] * 2
     old = {r["run_id"]: r for r in json.loads((DATA / "query.json").read_text())}
     for r in rows:
         if r["run_id"] in old and old[r["run_id"]]["state"] == "DONE":
             assert r["gauge_factor"] == old[r["run_id"]]["gauge_factor"]
     q = lmee("query", "--db", old_db, "--where", "result_format == 1", "--format", "json")
-    assert q.returncode == 0 and len(json.loads(q.stdout)) == 6, q.stderr
-    q = lmee("query", "--db", old_db, "--where", "result_format >= 2", "--format", "json")
-    assert json.loads(q.stdout) == []
+    assert q.returncode == 0, q.stderr
+    assert len(json.loads(q.stdout)) == (6 if same else 4)
+    q = lmee("query", "--db", old_db, "--where", "result_format > 1", "--format", "json")
+    assert len(json.loads(q.stdout)) == (0 if same else 2)
 
 
 def test_other_revisions_are_refused_with_the_way_out(db_url, tmp_path):
@@ -303,8 +309,9 @@ def test_runs_of_an_older_result_format_stay_beside_new_ones(store, monkeypatch)
     assert c is not None
     queue.fail(store, c, "X", "stand-in")  # one run ends; the other stays queued (format 1)
 
-    monkeypatch.setattr(lmee_hpc, "RESULT_FORMAT_VERSION", 2)
-    monkeypatch.setattr(jobmod, "RESULT_FORMAT_VERSION", 2)
+    old_fmt, new_fmt = RESULT_FORMAT_VERSION, RESULT_FORMAT_VERSION + 1
+    monkeypatch.setattr(lmee_hpc, "RESULT_FORMAT_VERSION", new_fmt)
+    monkeypatch.setattr(jobmod, "RESULT_FORMAT_VERSION", new_fmt)
     job2, _ = job_from_data(doc)
     plans2 = job2.expand()
     assert job2.job_id() != id1
@@ -316,12 +323,12 @@ def test_runs_of_an_older_result_format_stay_beside_new_ones(store, monkeypatch)
     while (c := queue.claim(store, "w", 30)) is not None:
         claimed.append(c.run_id)
     assert sorted(claimed) == sorted(p.run_id for p in plans2)
-    assert queue.other_format_pending(store) == {1: 1}
+    assert queue.other_format_pending(store) == {old_fmt: 1}
 
     rows = query_rows(store, jobs=["fmt"])
     assert sorted((r["result_format"], r["run_id"]) for r in rows) == sorted(
-        [(1, p.run_id) for p in plans1] + [(2, p.run_id) for p in plans2])
-    old = query_rows(store, where="result_format == 1")
+        [(old_fmt, p.run_id) for p in plans1] + [(new_fmt, p.run_id) for p in plans2])
+    old = query_rows(store, where=f"result_format == {old_fmt}")
     assert {r["run_id"] for r in old} == {p.run_id for p in plans1}
 
     from typer.testing import CliRunner
@@ -330,7 +337,7 @@ def test_runs_of_an_older_result_format_stay_beside_new_ones(store, monkeypatch)
 
     r = CliRunner().invoke(get_app(), ["status", "--db", store.url])
     assert r.exit_code == 0, r.output
-    assert "note: 1 queued or running run(s) have result format 1" in r.output
+    assert f"note: 1 queued or running run(s) have result format {old_fmt}" in r.output
 
 
 def test_revision_tool_writes_the_next_revision(tmp_path, monkeypatch):
