@@ -174,6 +174,22 @@ def default_results_root(url: str) -> Path:
     return Path("results").resolve()
 
 
+@contextmanager
+def database_errors(url: str) -> Iterator[None]:
+    """Turn SQLAlchemy's errors into a :class:`StoreError` of one line that names the database
+    with its password masked (drivers may quote the URL or the password)."""
+    from sqlalchemy.exc import OperationalError, SQLAlchemyError
+
+    try:
+        yield
+    except OperationalError as exc:
+        raise StoreError(f"cannot open {mask_url(url)}: "
+                         f"{mask_text(str(exc.orig), url).strip().splitlines()[0]}") from None
+    except SQLAlchemyError as exc:
+        raise StoreError(f"database error on {mask_url(url)}: "
+                         f"{mask_text(str(exc), url).splitlines()[0]}") from None
+
+
 def open_store(url: str | None = None, results_root: str | Path | None = None,
                create: bool = True) -> Store:
     """Open (and on first use create) the database; check that it is at this lmee's revision.
@@ -192,8 +208,6 @@ def open_store(url: str | None = None, results_root: str | Path | None = None,
             or holds tables that are not ours.
         StoreError: the database cannot be reached, or its driver is not installed.
     """
-    from sqlalchemy.exc import OperationalError, SQLAlchemyError
-
     from . import migrate
 
     url = resolve_url(url)
@@ -203,20 +217,13 @@ def open_store(url: str | None = None, results_root: str | Path | None = None,
         raise StoreError(f"no database at {mask_url(url)} (submit a job first, or give --db)")
     engine = make_engine(url)
     try:
-        with engine.connect() as conn:
-            state = migrate.check(conn, url)
-        if state.status == "empty":
-            if not create:
-                raise StoreError(migrate.refusal(url, state))
-            migrate.create(engine, url)
-    except OperationalError as exc:
-        engine.dispose()
-        raise StoreError(f"cannot open {mask_url(url)}: "
-                         f"{mask_text(str(exc.orig), url).strip()}") from None
-    except SQLAlchemyError as exc:
-        engine.dispose()
-        raise StoreError(f"database error on {mask_url(url)}: "
-                         f"{mask_text(str(exc), url).splitlines()[0]}") from None
+        with database_errors(url):
+            with engine.connect() as conn:
+                state = migrate.check(conn, url)
+            if state.status == "empty":
+                if not create:
+                    raise StoreError(migrate.refusal(url, state))
+                migrate.create(engine, url)
     except StoreError:
         engine.dispose()
         raise

@@ -39,7 +39,8 @@ from sqlalchemy import (Column, Connection, Engine, MetaData, PrimaryKeyConstrai
                         insert, inspect, select, text)
 from sqlalchemy.engine import make_url
 
-from .engine import SchemaMismatch, StoreError, make_engine, mask_url, resolve_url
+from .engine import (SchemaMismatch, StoreError, database_errors, make_engine, mask_url,
+                     resolve_url)
 from .models import SCHEMA_VERSION, Base, Meta
 from .queue import other_format_pending
 
@@ -299,40 +300,45 @@ def upgrade(url: str | None = None, backup: bool = True) -> UpgradeReport:
         StoreError: no such SQLite file, or the database cannot be reached.
         SchemaMismatch: the database is newer than this lmee, too old, or not lmee's.
     """
-    from alembic import command
-
     url = resolve_url(url)
     path = _sqlite_file(url)
     if path is not None and not path.exists():
         raise StoreError(f"no database at {mask_url(url)}")
     engine = make_engine(url)
     try:
-        with engine.connect() as conn:
-            st = state_of(conn)
-        rep = UpgradeReport(mask_url(url), st.revision, head())
-        if st.status == "empty":
-            create(engine, url)
-        elif st.status != "current":
-            if st.status != "older":
-                raise SchemaMismatch(refusal(url, st))
-            if backup and path is not None:
-                rep.backup = backup_sqlite(path, head())
-            with locked(engine, foreign_keys=False) as conn:
-                st = state_of(conn)  # again, now that no one else can change it
-                rep.before = st.revision
-                if st.status == "older":
-                    if st.legacy:
-                        stamp(conn, LEGACY_REVISION)
-                    known = revisions()
-                    rep.applied = known[known.index(st.revision) + 1:]
-                    command.upgrade(_config(conn), "head")
-                    _check_foreign_keys(conn)
-                elif st.status != "current":
-                    raise SchemaMismatch(refusal(url, st))
-        rep.pending_other_format = other_format_pending(engine)
-        return rep
+        with database_errors(url):
+            return _upgrade(engine, url, path, backup)
     finally:
         engine.dispose()
+
+
+def _upgrade(engine: Engine, url: str, path: Path | None, backup: bool) -> UpgradeReport:
+    from alembic import command
+
+    with engine.connect() as conn:
+        st = state_of(conn)
+    rep = UpgradeReport(mask_url(url), st.revision, head())
+    if st.status == "empty":
+        create(engine, url)
+    elif st.status != "current":
+        if st.status != "older":
+            raise SchemaMismatch(refusal(url, st))
+        if backup and path is not None:
+            rep.backup = backup_sqlite(path, head())
+        with locked(engine, foreign_keys=False) as conn:
+            st = state_of(conn)  # again, now that no one else can change it
+            rep.before = st.revision
+            if st.status == "older":
+                if st.legacy:
+                    stamp(conn, LEGACY_REVISION)
+                known = revisions()
+                rep.applied = known[known.index(st.revision) + 1:]
+                command.upgrade(_config(conn), "head")
+                _check_foreign_keys(conn)
+            elif st.status != "current":
+                raise SchemaMismatch(refusal(url, st))
+    rep.pending_other_format = other_format_pending(engine)
+    return rep
 
 
 def _check_foreign_keys(conn: Connection) -> None:
@@ -352,7 +358,7 @@ def current(url: str | None = None) -> DbState:
         raise StoreError(f"no database at {mask_url(url)}")
     engine = make_engine(url)
     try:
-        with engine.connect() as conn:
+        with database_errors(url), engine.connect() as conn:
             return state_of(conn)
     finally:
         engine.dispose()

@@ -23,12 +23,12 @@ import subprocess
 from pathlib import Path
 
 import pytest
-from sqlalchemy import Boolean, MetaData, create_engine, select, text
+from sqlalchemy import Boolean, MetaData, create_engine, inspect, select, text
 from sqlalchemy.types import JSON
 
 from lmee_hpc import RESULT_FORMAT_VERSION
 from lmee_hpc.store import migrate, open_store, queue
-from lmee_hpc.store.engine import SchemaMismatch, make_engine, resolve_url
+from lmee_hpc.store.engine import SchemaMismatch, StoreError, make_engine, resolve_url
 from lmee_hpc.store.models import Base, Run
 
 from svc import LMEE, backend_url, env, lmee, write_job
@@ -354,3 +354,31 @@ def test_revision_tool_writes_the_next_revision(tmp_path, monkeypatch):
     body = src.split("def upgrade() -> None:")[1].split("def downgrade")[0]
     assert "op." not in body, body
     assert migrate.head() == nxt
+
+
+def test_a_failing_revision_leaves_the_database_as_it_was(old_db, tmp_path, monkeypatch):
+    """All missing revisions run in one transaction: when the last one fails, the ones before
+    it are rolled back too, and the old database is untouched (still revision 0001)."""
+    copy = tmp_path / "migrations"
+    shutil.copytree(migrate.MIGRATIONS, copy, ignore=shutil.ignore_patterns("__pycache__"))
+    nxt = f"{int(migrate.head()) + 1:04d}"
+    (copy / "versions" / f"{nxt}_broken.py").write_text(
+        f'"""A revision that fails half-way."""\n\n'
+        f'import sqlalchemy as sa\nfrom alembic import op\n\n'
+        f'revision = "{nxt}"\ndown_revision = "{migrate.head()}"\nbranch_labels = None\n'
+        f'depends_on = None\n\n\ndef upgrade():\n'
+        f'    op.create_table("scratch", sa.Column("x", sa.Integer(), primary_key=True))\n'
+        f'    op.execute("INSERT INTO no_such_table VALUES (1)")\n\n\ndef downgrade():\n'
+        f'    pass\n')
+    monkeypatch.setattr(migrate, "MIGRATIONS", copy)
+    before = snapshot(old_db)
+    with pytest.raises(StoreError, match="no_such_table"):
+        migrate.upgrade(old_db, backup=False)
+    assert version_rows(old_db) == []
+    assert migrate.current(old_db).status == "older"
+    assert snapshot(old_db) == before
+    eng = create_engine(resolve_url(old_db))
+    with eng.connect() as c:
+        cols = {col["name"] for col in inspect(c).get_columns("runs")}
+        assert "result_format" not in cols and "scratch" not in inspect(c).get_table_names()
+    eng.dispose()
