@@ -1,5 +1,6 @@
-"""C4 (DESIGN.md §4): effective stiffness of a non-percolating random liquid-metal composite against
-(1 − φ)^{5/3}·μ·(λ − λ⁻²) (Lefèvre & Lopez-Pamies 2017), per sample and as an ensemble mean.
+"""Check C4 (docs/theory/checks.md): effective stiffness of a non-percolating random liquid-metal
+composite against (1 − φ)^{5/3}·μ·(λ − λ⁻²) (Lefèvre & Lopez-Pamies 2017), per sample and as an
+ensemble mean.
 
     OPENBLAS_NUM_THREADS=1 .venv/bin/python bench/c4_stiffness.py [--L 8] [--h 0.5] [--seeds 0,1]
     .venv/bin/python bench/c4_stiffness.py --phi 0.1 --L 10 --seeds 0,1,2 --mechanics iterative

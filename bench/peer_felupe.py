@@ -7,7 +7,7 @@
 Two scenes, one rank, deterministic meshes (a structured block; gmsh with fixed options):
 
 * ``block``: a homogeneous incompressible neo-Hookean block in uniaxial stretch (quarter model,
-  mirror planes y = 0 and z = 0). Exact nominal stress μ(λ − λ⁻²) (DESIGN.md check C2).
+  mirror planes y = 0 and z = 0). Exact nominal stress μ(λ − λ⁻²) (check C2).
 * ``inclusion``: one liquid droplet (radius R) in the middle of a cube of side 6.4 R (φ = 1.6 %,
   quarter model, the scene of check C3; gmsh, h = 0.2 R at the droplet, 0.6 R far from it).
   The liquid is a very soft incompressible solid of shear modulus ε·μ in both codes (lmee_hpc

@@ -1,4 +1,4 @@
-# Seed paper: the three horseshoe cases of DESIGN.md §3, taken in step (zip):
+# Seed paper: its three horseshoe cases (docs/theory/geometry.md), taken in step (zip):
 #   ℓ1/R = ℓ2/R = 1.7, θ1 = 90°, θ2 = 80°  → γ = 0.68
 #   ℓ1/R = 1.7, ℓ2/R = 1.9, θ1 = 60°, θ2 = 40° → γ = 1.47
 #   ℓ1/R = 1.7, ℓ2/R = 1.9, θ1 = 50°, θ2 = 25° → γ = 2.02

@@ -1,8 +1,10 @@
 """Every difference between the DOLFINx releases we support (0.5.2 on Debian 12, 0.9.0 on Debian 13).
 
-Nothing outside this module tests versions. See ../shared/DOLFINX_COMPAT.md for the table this
-follows. All functions are thin: they pick the call that exists and do nothing else, except where
-a release's call does not scale (the 0.5 submesh).
+Nothing outside this module tests versions. The differences it covers: element classes (UFL's
+on 0.5, basix.ufl's on 0.9), function-space constructors, expressions and their evaluation, the
+gmsh reader, submesh maps and dofmap layouts, PETSc vectors of functions, version strings. All
+functions are thin: they pick the call that exists and do nothing else, except where a release's
+call does not scale (the 0.5 submesh).
 """
 
 from __future__ import annotations

@@ -1,4 +1,5 @@
-"""Typed failures. Every error a run can end with carries a failure class (DESIGN.md §5).
+"""Typed failures. Every error a run can end with carries a failure class (the table
+in docs/guide/results.md says what each means for a user).
 
 Each subclass also inherits the builtin exception it is closest to, so callers that only know
 Python's hierarchy (``except ValueError``) still catch it.

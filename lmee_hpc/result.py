@@ -1,4 +1,4 @@
-"""Typed result of one run (DESIGN.md §2 "Per-run outputs").
+"""Typed result of one run: every per-run output (Ω(λ), ΔΩ/Ω0, G, stress, checks, costs, versions).
 
 Units: resistances Ω in ohm, stresses in Pa, lengths in m; every dimensional quantity also has a
 dimensionless twin (lengths / R, stresses / μ, Ω·σ·R), so scaled scenes compare directly.

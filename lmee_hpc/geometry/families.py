@@ -1,4 +1,5 @@
-"""Droplet centres of the deterministic families (DESIGN.md §3), in units of R.
+"""Droplet centres of the deterministic families, in units of R (definitions and
+pictures: docs/theory/geometry.md).
 
 Each family gives a :class:`Layout`: the raw centres (before the scene builder shifts and centres
 them), the *intended links* (the pairs the family means to join, each tagged with the spec
@@ -164,7 +165,8 @@ SPACING_PARAMS = {"linear": ("k",), "sawtooth": ("k",), "horseshoe": ("k1", "k2"
                   "pentahedral": ("k",)}
 
 #: Smallest link spacing k accepted: below it two linked centres are closer than a quarter
-#: radius and the union is a degenerate, nearly doubled sphere (see :mod:`.build`).
+#: radius and the union is a degenerate, nearly doubled sphere
+#: (see :mod:`~lmee_hpc.geometry.build`).
 K_DEGENERATE = 0.25
 
 

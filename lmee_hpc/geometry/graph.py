@@ -4,7 +4,7 @@ Everything here is in units of the droplet radius R and takes plain arrays, so t
 the deterministic families, custom centres and random clusters (up to ~10⁴ droplets: neighbour
 search uses :class:`scipy.spatial.cKDTree`, graph algorithms use NetworkX).
 
-Definitions (DESIGN.md §3):
+Definitions (the same for every family, random clusters included):
 
 * Two droplets *overlap* (are *linked*) when |cᵢ − cⱼ| < rᵢ + rⱼ.
 * The *neck* of a linked pair is their circle of intersection; its radius is

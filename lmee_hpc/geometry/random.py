@@ -18,7 +18,7 @@ i = 0, 1, …:
 A candidate is rejected when, with any droplet j already placed (d = centre distance):
 
 * cores: d < hard_core·(rᵢ + rⱼ) (cherry-pit), or d < 0.25·min(rᵢ, rⱼ) (penetrable: the
-  degeneracy limit of :mod:`.build`), or one droplet would lie inside the other;
+  degeneracy limit of :mod:`~lmee_hpc.geometry.build`), or one droplet would lie inside the other;
 * near-tangent (the rule of :mod:`.nearcontact`, applied to every pair and resolved by
   rejection, which is the seeded rule): d_a < d < rᵢ + rⱼ + g_min, d_a the distance of a neck of
   radius a_min;
@@ -58,7 +58,8 @@ __all__ = ["Placement", "build_random_scene", "place_droplets"]
 
 #: Consecutive rejected candidates after which placement gives up.
 MAX_REJECTIONS = 10_000
-#: Degeneracy limit on centre distance, as a fraction of the smaller radius (see :mod:`.build`).
+#: Degeneracy limit on centre distance, as a fraction of the smaller radius
+#: (see :mod:`~lmee_hpc.geometry.build`).
 DEGENERATE_FRACTION = 0.25
 
 

@@ -13,7 +13,8 @@ import numpy as np
 
 @dataclass(frozen=True)
 class PathStats:
-    """Statistics of the electrode-to-electrode path of least resistance (DESIGN.md §3).
+    """Statistics of the electrode-to-electrode path of least resistance (computed the same
+    way for every family).
 
     Attributes:
         nodes: droplet indices along the path, from the droplet cut by x = 0 to the one cut by x = L.

@@ -1,7 +1,7 @@
 """The liquid-metal solid in OpenCASCADE: oriented spheres, fused per cluster in checked batches.
 
-Lengths in R. Used by :mod:`.build`; works on the ``occ`` handle it is given (gmsh itself is
-imported only to set the boolean tolerance of the fuzzy retries).
+Lengths in R. Used by :mod:`~lmee_hpc.mesh.build`; works on the ``occ`` handle it is given
+(gmsh itself is imported only to set the boolean tolerance of the fuzzy retries).
 
 **Why the orientation matters.** An OCC sphere is a surface of revolution with two parametric
 singularities, its poles (degenerate edges), and a seam meridian. Boolean operations on many

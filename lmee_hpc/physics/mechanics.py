@@ -5,7 +5,8 @@ Dimensionless: lengths / R, stresses / μ (so μ = 1 in the elastomer).
 Elastomer: incompressible neo-Hookean, Taylor–Hood (displacement P2, pressure p_e P1 used only in
 elastomer cells; its dofs outside the elastomer are fixed to 0).
 
-Liquid metal, two discretisations (DESIGN.md §2):
+Liquid metal, two discretisations (either is acceptable if it passes the checks C1–C9 of
+docs/theory/checks.md):
 
 ``fluid_cavity`` (default; the hydrostatic-fluid elements of commercial codes). Each connected LM
 cluster c is a cavity of the elastomer filled with an incompressible fluid of uniform pressure

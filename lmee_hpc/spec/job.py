@@ -10,7 +10,7 @@ level (``geometry``, ``material``, ``loading``, ``mesh``, ``solver``, ``outputs`
 * ``seeds``: a list of seeds, or ``{start, count}``, for stochastic families (those whose geometry
   has a ``seed`` field); each seed is one run;
 * ``convergence``: ``{levels, ratio}``, runs the scene on ``levels`` meshes with
-  ``mesh.h`` divided by ``ratio`` per level (for the error estimate of DESIGN.md §4 C7); the
+  ``mesh.h`` divided by ``ratio`` per level (for the mesh-convergence error estimate, check C7); the
   store writes each level's Richardson estimate when the last level is done, and
   ``outputs.error_estimate`` is dropped from the levels (the study wins);
 * ``max_attempts``: how often a run may be started before a lost lease makes it FAILED;

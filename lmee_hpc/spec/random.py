@@ -1,4 +1,4 @@
-"""Spec of the random-cluster family (DESIGN.md §3 "Random clusters").
+"""Spec of the random-cluster family (placement process, radii law, near-tangent rule).
 
 Droplets are placed in the *composite region* D = [0, Lx] × [−Ly/2, Ly/2] × [−Lz/2, Lz/2]
 (lengths in units of the reference radius R = ``radius``); the mechanics box adds ``margin`` of

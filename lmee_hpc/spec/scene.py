@@ -1,6 +1,6 @@
 """Typed description of one scene: geometry family, material, loading, mesh, solver, outputs.
 
-Conventions (DESIGN.md §2–§3):
+Conventions:
 
 * Lengths inside a geometry are in units of the droplet radius R; R itself is in metres
   (``radius``). The stretch axis is x; the end faces x = 0 and x = L are grips and electrodes.

@@ -103,7 +103,8 @@ class JobRun(Base):
 
 
 class Result(Base):
-    """Scalar outputs of a finished run (DESIGN.md §2 "Per-run outputs")."""
+    """Scalar outputs of a finished run (Ω0, G, γ, γ_path, τ, ΔΩ/Ω0 at λ_max, error, dofs,
+    times)."""
 
     __tablename__ = "results"
     run_id: Mapped[str] = mapped_column(ForeignKey("runs.run_id", ondelete="CASCADE"),

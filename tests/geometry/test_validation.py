@@ -1,7 +1,7 @@
 """GeometryInvalid cases (each names its parameter) and the near-tangent rule.
 
 Distances are compared to 1e-6R: the rule settles to within 1e-9R of its limit (its slack TOL),
-and the horseshoe's 1.995R figure is quoted to three decimals in DESIGN.md.
+and the horseshoe's 1.995R figure is quoted to three decimals in the docs.
 """
 
 from __future__ import annotations

@@ -1,4 +1,5 @@
-"""DESIGN.md §4 checks on test-sized meshes. Tests marked ``mpi`` also run under ``mpirun -n 2``.
+"""The checks C1–C9 every result must pass (docs/theory/checks.md), on test-sized meshes. Tests
+marked ``mpi`` also run under ``mpirun -n 2``.
 
 Tolerances are stated next to each check with the reason for them.
 """

@@ -1,5 +1,6 @@
-"""DESIGN.md §5 stiff and extreme cases: each converges with its quality checks passing (named
-in the assertions) or fails with the expected class."""
+"""Stiff and extreme cases (LM stiffness ratios, thin and heavy necks, large stretch, absolute
+scales): each converges with its quality checks passing (named in the assertions) or fails with
+the expected class."""
 
 from __future__ import annotations
 

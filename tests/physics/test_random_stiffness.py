@@ -1,5 +1,5 @@
-"""C4 (DESIGN.md §4): a non-percolating random liquid-metal composite is softer than the
-elastomer by the factor (1 − φ)^{5/3} (Lefèvre & Lopez-Pamies 2017), at finite strain.
+"""Check C4 (docs/theory/checks.md): a non-percolating random liquid-metal composite is softer
+than the elastomer by the factor (1 − φ)^{5/3} (Lefèvre & Lopez-Pamies 2017), at finite strain.
 
 No electrostatics (a non-percolating sample has none): the mechanics is driven directly, as in
 :func:`lmee_hpc.pipeline.solve_scene` — random scene with every droplet in the mechanics
