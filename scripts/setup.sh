@@ -3,7 +3,7 @@
 #
 #   bash scripts/setup.sh              # runtime only
 #   bash scripts/setup.sh --postgres   # also the PostgreSQL driver (psycopg)
-#   bash scripts/setup.sh --test       # also the test tools (pytest, PostgreSQL driver)
+#   bash scripts/setup.sh --test       # also the test tools (pytest, PostgreSQL driver, Sphinx)
 #   bash scripts/setup.sh --bench      # also the peer code of the benchmarks (FElupe; bench/)
 #
 # Run it as root (no sudo needed) or as a user: a user's call runs only apt-get through sudo, and
@@ -65,7 +65,7 @@ for m in (numpy, scipy, h5py, mpi4py, matplotlib):
 PY
 extras=""
 [ $want_pg = 1 ] && extras="postgres"
-[ $want_test = 1 ] && extras="${extras:+$extras,}test"
+[ $want_test = 1 ] && extras="${extras:+$extras,}test,docs"
 [ $want_bench = 1 ] && extras="${extras:+$extras,}bench"
 [ -n "$extras" ] && extras="[$extras]"
 stamp=.venv/.lmee-installed$extras

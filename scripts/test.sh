@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # Install (scripts/setup.sh --test: as root, or as a user with sudo for apt-get), start the test
-# services, run the whole test suite: serially, then the MPI-marked physics tests again on 2 ranks.
+# services, build the documentation (Sphinx, warnings as errors), run the whole test suite:
+# serially, then the MPI-marked physics tests again on 2 ranks.
 #
 #   bash scripts/test.sh                 # everything
 #   bash scripts/test.sh tests/physics   # extra arguments go to the serial pytest call
@@ -17,6 +18,11 @@ if [ -f scripts/test-services.sh ]; then
 fi
 py=.venv/bin/python
 status=0
+docs=0
+if [ $# = 0 ]; then
+  echo "== docs: sphinx-build -W (docs/_build/html) =="
+  "$py" -m sphinx -W --keep-going -E -q -b html docs docs/_build/html || docs=1
+fi
 "$py" -m pytest -q -ra "$@" || status=$?
 [ $status = 5 ] && status=0   # "no tests ran" (a filtered call) is not a failure
 if [ $status = 0 ] && [ $# = 0 ]; then
@@ -25,4 +31,5 @@ if [ $status = 0 ] && [ $# = 0 ]; then
       tests/physics || status=$?
   [ $status = 5 ] && status=0
 fi
+[ $docs = 0 ] || { echo "test.sh: the documentation build failed (warnings are errors)" >&2; [ $status != 0 ] || status=1; }
 exit $status
