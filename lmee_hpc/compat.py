@@ -158,7 +158,8 @@ def _submesh_from_cells(mesh, cells: np.ndarray):
     vertices = mesh.topology.index_map(0)
     x = np.empty((vertices.size_local + vertices.num_ghosts, 3))
     x[c2v.ravel()] = mesh.geometry.x[nodes.ravel()]
-    global_cells = vertices.local_to_global(c2v[owned].ravel()).reshape(len(owned), -1)
+    # (a rank may own no selected cell: the shape must not be inferred from an empty array)
+    global_cells = vertices.local_to_global(c2v[owned].ravel()).reshape(len(owned), c2v.shape[1])
 
     def keep_local(_comm, _nparts, _tdim, _cells, _ghost_mode):
         return targets

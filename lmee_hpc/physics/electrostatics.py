@@ -56,6 +56,7 @@ class Electrostatics:
         lm_cells = np.unique(np.concatenate([ms.cell_tags.find(t) for t in ms.lm_clusters]))
         sub, parent_cells = compat.create_submesh(mesh, mesh.topology.dim, lm_cells)
         self.submesh = sub
+        self.parent_cells = parent_cells  # parent cell of each local submesh cell
         V = compat.function_space(sub, compat.element(sub, "Lagrange", degree))
         self.V = V
         deformed = mech is not None
@@ -120,6 +121,8 @@ class Electrostatics:
         """
         parent = compat.dofmap_array(mech.W.sub(0).dofmap)[parent_cells]
         nodes = compat.dofmap_array(Vu.dofmap)
+        if len(nodes) == 0:  # this rank holds no liquid metal
+            return np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64)
         bs = Vu.dofmap.index_map_bs
         sub = (nodes[:, :, None] * bs + np.arange(bs)[None, None, :]).reshape(len(nodes), -1)
         return sub.ravel(), parent.reshape(len(nodes), -1).ravel()

@@ -52,3 +52,19 @@ def test_submesh_keeps_cells_vertex_order_and_parents():
     # Vertices shared between ranks are one vertex, not one per rank (a disconnected potential
     # otherwise): the global vertex count matches.
     assert sub.topology.index_map(0).size_global == ref.topology.index_map(0).size_global
+
+
+@pytest.mark.mpi
+def test_submesh_with_a_rank_that_selects_no_cell():
+    """A rank whose part of the mesh holds no liquid metal contributes no cells (seen with a
+    thin cylinder on 2 ranks: 0.5's path reshaped an empty cell array and raised on that rank
+    only, leaving the other one waiting in a collective)."""
+    comm = MPI.COMM_WORLD
+    mesh = dmesh.create_unit_cube(comm, 4, 4, 4, ghost_mode=dmesh.GhostMode.shared_facet)
+    n = mesh.topology.index_map(3).size_local
+    cells = np.arange(n, dtype=np.int32) if comm.rank == 0 else np.zeros(0, dtype=np.int32)
+    sub, parent = compat.create_submesh(mesh, 3, cells)
+    im = sub.topology.index_map(3)
+    assert im.size_global == comm.bcast(n, root=0)
+    assert im.size_local == (n if comm.rank == 0 else 0)
+    assert len(parent) >= im.size_local
