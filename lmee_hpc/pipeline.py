@@ -7,8 +7,9 @@ Internally everything is dimensionless — lengths / R, stresses / μ, conductiv
 record carries both forms: Ω = Ω̂/(σR), P = μ·P̂. A scene scaled by any factor therefore gives the
 same ΔΩ/Ω0 by construction, and meshing never sees metres (gmsh/OCC tolerances are absolute).
 
-Stage pruning: λ_max = 1 builds no mechanics at all; fields are gathered only when asked; mirror
-planes of the scene are used unless ``mesh.symmetry = "none"``.
+Stage pruning: λ_max = 1 builds no mechanics at all; fields (:mod:`lmee_hpc.physics.fields`,
+at λ = 1 and every reported step) are gathered only when ``outputs.fields`` asks; mirror planes
+of the scene are used unless ``mesh.symmetry = "none"``.
 
 Gauge factor: G = d(ΔΩ/Ω0)/dλ at λ = 1, the slope at the origin of the least-squares quadratic
 ΔΩ/Ω0 ≈ G(λ−1) + c(λ−1)² through (1, 0) and the first (up to three) load steps. It is exact for
@@ -106,6 +107,13 @@ def solve_scene(spec: SceneSpec, scene, comm: MPI.Comm = MPI.COMM_WORLD, progres
     es = Electrostatics(ms, mech, degree=sol.electro_degree,
                         rtol=sol.electro_rtol, timings=timings)
     omega0_hat = es.resistance() / factor
+    recorder = None
+    if spec.outputs.fields:
+        from .physics.fields import FieldRecorder
+        t0 = time.perf_counter()
+        recorder = FieldRecorder(ms, es, mech)
+        recorder.record(1.0)
+        timings["io"] = timings.get("io", 0.0) + time.perf_counter() - t0
     steps: list[StepRecord] = []
     lams = [1.0 + (ld.lambda_max - 1.0) * i / ld.steps for i in range(1, ld.steps + 1)]
     history = [1.0]
@@ -160,6 +168,10 @@ def solve_scene(spec: SceneSpec, scene, comm: MPI.Comm = MPI.COMM_WORLD, progres
                 krylov_iterations=mech.krylov_iterations - krylov_before)
             _check_step(rec)
             steps.append(rec)
+            if recorder is not None:
+                t0 = time.perf_counter()
+                recorder.record(lam)
+                timings["io"] = timings.get("io", 0.0) + time.perf_counter() - t0
             if progress is not None and comm.rank == 0:
                 progress(i + 1, len(lams), lam)
     finally:
@@ -167,11 +179,7 @@ def solve_scene(spec: SceneSpec, scene, comm: MPI.Comm = MPI.COMM_WORLD, progres
             mech.destroy()
     if need_mechanics:
         warnings.extend(_thin_neck_warning(spec, scene))
-    fields = {}
-    if spec.outputs.fields:
-        t0 = time.perf_counter()
-        fields = _gather_fields(ms, es, mech, comm)
-        timings["io"] = timings.get("io", 0.0) + time.perf_counter() - t0
+    fields = recorder.fields() if recorder is not None else {}
     es.destroy()
 
     G, fit = gauge_factor([s.lam for s in steps], [s.dR for s in steps])
@@ -289,28 +297,6 @@ def _check_step(rec: StepRecord) -> None:
     if rec.lm_volume_change > LM_VOLUME_TOL:
         raise QualityCheckFailed(f"liquid-metal volume changed by {rec.lm_volume_change:.2e} at "
                                  f"λ = {rec.lam:.6g} (allowed {LM_VOLUME_TOL:g})", lam=rec.lam)
-
-
-def _gather_fields(ms, es, mech, comm) -> dict:
-    """Point values of displacement (in R), pressure (/μ) and potential at the dofs, on rank 0."""
-    out = {}
-    V = es.V
-    n = V.dofmap.index_map.size_local
-    xs = comm.gather(V.tabulate_dof_coordinates()[:n], root=0)
-    phis = comm.gather(es.phi.x.array[:n].copy(), root=0)
-    if comm.rank == 0:
-        out["potential_points"] = np.vstack(xs)
-        out["potential"] = np.concatenate(phis)
-    if mech is not None:
-        V0, to_W = mech.W.sub(0).collapse()
-        m = V0.dofmap.index_map.size_local
-        u = mech.w.x.array[np.asarray(to_W)].reshape(-1, 3)[:m]
-        pts = comm.gather(V0.tabulate_dof_coordinates()[:m], root=0)
-        us = comm.gather(u.copy(), root=0)
-        if comm.rank == 0:
-            out["displacement_points"] = np.vstack(pts)
-            out["displacement"] = np.vstack(us)
-    return out
 
 
 __all__ = ["run_scene", "solve_scene", "gauge_factor", "LmeeError"]

@@ -35,6 +35,7 @@ from .store import queue
 from .store.arrays import arrays_path, write_arrays
 from .store.engine import Store, open_store
 from .store.records import curve_rows, result_row
+from .store.xdmf import write_xdmf
 
 log = logging.getLogger("lmee_hpc.worker")
 
@@ -442,6 +443,8 @@ def _store_outcome(store, claim, result, outcomes, live, display, summary) -> No
     try:
         root = Path(claim.output_dir) if claim.output_dir else store.results_root / "arrays"
         h5 = str(write_arrays(arrays_path(root, claim.run_id), claim.run_id, result))
+        if result.fields:  # outputs.fields: the XDMF views of them, beside the HDF5 file
+            write_xdmf(Path(h5), claim.run_id)
         ok = queue.complete(store, claim, result_row(result, h5), curve_rows(result))
     except Exception as exc:
         log.error("run %s: storing the result failed\n%s", claim.run_id[:12],

@@ -242,8 +242,11 @@ class SolverOptions(Strict):
 
 
 class Outputs(Strict):
-    fields: bool = Field(False, description="store displacement, pressure and potential fields "
-                                            "(HDF5) at λ_max")
+    fields: bool = Field(False, description="store the fields of the liquid metal and the "
+                                            "elastomer (displacement, pressure, potential, "
+                                            "current density, det F) at λ = 1 and every "
+                                            "reported step, in the run's HDF5 file with XDMF "
+                                            "files for ParaView beside it")
     curves: bool = Field(True, description="store the resistance/stress curve per step")
     error_estimate: Literal["none", "two_level"] = Field(
         "none", description="'two_level': also solve the scene on a mesh with h × 2 (h_far kept) "

@@ -33,6 +33,8 @@ def _put(group, name: str, value: Any) -> None:
             _put(sub, str(k), v)
     elif value is None:
         return
+    elif isinstance(value, str):
+        group.attrs[name] = value
     else:
         arr = np.asarray(value)
         if arr.dtype == object:
@@ -45,7 +47,8 @@ def write_arrays(path: Path, run_id: str, result: "RunResult") -> Path:
 
     Contents: ``/steps/<field>`` (one value per accepted step), ``/steps/lm_pressure`` and
     ``/steps/lm_pressure_spread`` (steps × clusters, NaN-padded), ``/neck_radii`` (in R), and
-    ``/fields/...`` when the run produced fields (only if ``outputs.fields``).
+    ``/fields/...`` when the run produced fields (only if ``outputs.fields``; the layout is
+    described in :mod:`lmee_hpc.store.xdmf`, which writes the XDMF files that view them).
     """
     import h5py
     import numpy as np

@@ -7,7 +7,9 @@ on k). Environment knobs for tests:
 * ``LMEE_STANDIN_MARK``: a folder; each call appends ``<run-hash-of-scene> <pid>`` to
   ``calls.txt`` there (to count executions across processes);
 * a scene with ``loading.steps == 7`` fails with NEWTON_DIVERGED;
-* a scene with ``loading.steps == 9`` raises a plain RuntimeError (an unexpected error).
+* a scene with ``loading.steps == 9`` raises a plain RuntimeError (an unexpected error);
+* ``outputs.fields`` gives synthetic fields (:func:`synthetic_fields`) in the layout of
+  :mod:`lmee_hpc.physics.fields`.
 """
 
 from __future__ import annotations
@@ -17,8 +19,34 @@ import math
 import os
 import time
 
+import numpy as np
+
 from lmee_hpc.errors import NewtonDiverged
 from lmee_hpc.result import RunResult, StepRecord
+
+
+def synthetic_fields(lambdas) -> dict:
+    """Fields of two tetrahedra of liquid metal sharing a face and one tetrahedron of elastomer,
+    stretched homogeneously along x: u = (λ − 1)·x, φ = x, |j| = 1/λ, det F = 1."""
+    lm_x = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1], [1, 1, 1]], dtype=float)
+    lm_t = np.array([[0, 1, 2, 3], [1, 2, 3, 4]], dtype=np.int64)
+    el_x = np.array([[0, 0, 0], [1, 0, 0], [0, -1, 0], [0, 0, -1]], dtype=float)
+    el_t = np.array([[0, 1, 2, 3]], dtype=np.int64)
+
+    def u(x, lam):
+        return np.stack([(lam - 1.0) * x[:, 0], 0 * x[:, 1], 0 * x[:, 2]], axis=1)
+
+    out = {"format": "lmee-fields-1", "lambda": np.asarray(lambdas, dtype=float), "mirror": "z",
+           "lm": {"geometry": lm_x, "topology": lm_t, "steps": {}},
+           "elastomer": {"geometry": el_x, "topology": el_t, "steps": {}}}
+    for i, lam in enumerate(lambdas):
+        out["lm"]["steps"][str(i)] = {
+            "displacement": u(lm_x, lam), "pressure": np.full(5, -0.01 * i),
+            "potential": lm_x[:, 0].copy(), "current_density": np.full(2, 1.0 / lam),
+            "det_F": np.ones(2)}
+        out["elastomer"]["steps"][str(i)] = {
+            "displacement": u(el_x, lam), "pressure": np.full(4, 0.1 * i), "det_F": np.ones(1)}
+    return out
 
 
 def run_scene(spec, comm, progress=None):
@@ -65,4 +93,5 @@ def run_scene(spec, comm, progress=None):
                                                         "mechanics": 0.003,
                                                         "electrostatics": 0.001},
         wall_time_s=0.01, versions={"standin": "1"}, solver_options={}, ranks=comm.size,
-        memory_peak_mb=10.0, checks={"newton": "ok"})
+        memory_peak_mb=10.0, checks={"newton": "ok"},
+        fields=synthetic_fields([s.lam for s in steps]) if spec.outputs.fields else {})
