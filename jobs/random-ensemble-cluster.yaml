@@ -3,7 +3,7 @@
 # droplets each, to λ = 1.5. Per run, at h = 0.3 R: ~1–3 M mechanics dofs (iterative solver)
 # and ~0.3–0.6 M electrostatic dofs; several core-hours per run.
 #   lmee submit jobs/random-ensemble-cluster.yaml --db postgresql+psycopg://lmee@db-host/lmee
-#   lmee slurm submit jobs/random-ensemble-cluster.yaml ...   # see README "Clusters with Slurm"
+#   lmee slurm submit jobs/random-ensemble-cluster.yaml ...   # see docs/guide/cluster.md
 #   lmee query --stats --job random-ensemble-cluster
 name: random-ensemble-cluster
 description: Penetrable random droplets in a 12 R cube, φ = 0.30-0.40, 32 seeds per point.

@@ -44,9 +44,9 @@ if TYPE_CHECKING:  # pragma: no cover
 #: straight-sided (P1) tetrahedral geometry: the potential's own energy error is O(h⁴), but the
 #: faceted LM surface is O(h²) away from the true sphere/cylinder surface, so the geometry error
 #: of Ω0 — and of ΔΩ/Ω0 through the P2/P1 mechanics (energy error O(h²)) — is O(h²) once the
-#: meshes are asymptotic. The three-level studies of README "Accuracy" observed p ≈ 1.3–1.9 for
-#: Ω0 where they were asymptotic at all, so p = 2 can under-estimate the error by up to about
-#: (2² − 1)/(2^1.3 − 1) ≈ 2: an order of magnitude, not a bound.
+#: meshes are asymptotic. The three-level studies of docs/theory/accuracy.md observed
+#: p ≈ 1.3–1.9 for Ω0 where they were asymptotic at all, so p = 2 can under-estimate the error
+#: by up to about (2² − 1)/(2^1.3 − 1) ≈ 2: an order of magnitude, not a bound.
 FORMAL_ORDER = 2.0
 
 #: Coarsening factor of the two-level estimate's second mesh (its h is COARSEN × h).
