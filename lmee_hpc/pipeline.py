@@ -61,8 +61,12 @@ def run_scene(spec: SceneSpec, comm: MPI.Comm = MPI.COMM_WORLD, progress=None) -
     """Run one scene (collective). Raises an :class:`~lmee_hpc.errors.LmeeError` subclass.
 
     With ``outputs.error_estimate = "two_level"`` the scene is solved a second time on a coarser
-    mesh for its error estimate (:func:`lmee_hpc.errorest.two_level`).
+    mesh for its error estimate (:func:`lmee_hpc.errorest.two_level`). With
+    ``solver.model = "network"`` the run is :func:`lmee_hpc.network.model.run_network`.
     """
+    if spec.solver.model == "network":  # droplets as resistors: no mesh, no dolfinx
+        from .network.model import run_network
+        return run_network(spec, comm, progress=progress)
     from .errorest import two_level
     from .geometry import build_scene
 

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 from typing import Annotated, Literal, Union
 
-from pydantic import Field, model_validator
+from pydantic import Field, model_serializer, model_validator
 
 from .scene import Strict, _Geometry
 
@@ -78,5 +78,26 @@ class RandomGeometry(_Geometry):
     mechanics_droplets: Literal["backbone", "all"] = Field(
         "backbone", description="droplets put in the scene: the current-carrying backbone "
                                 "(as the paper did) or all placed droplets")
-    max_droplets: int = Field(20000, ge=1, le=200000,
+    max_droplets: int = Field(20000, ge=1, le=10_000_000,
                               description="placement stops with an error beyond this count")
+    placement: Literal["sequential", "boolean"] = Field(
+        "sequential", description="'sequential': seeded random sequential addition with the "
+                                  "near-tangent rule (meshable); 'boolean': the Boolean model of "
+                                  "penetrable spheres, no near-tangent rule, fast at 10⁶ "
+                                  "droplets (network model only; process and hard_core, a_min, "
+                                  "g_min are not used)")
+
+    @model_serializer(mode="wrap")
+    def _omit_sequential(self, handler):
+        # Left out at its default, so the id of every existing random run is unchanged.
+        d = handler(self)
+        if isinstance(d, dict) and d.get("placement") == "sequential":
+            d.pop("placement")
+        return d
+
+    @model_validator(mode="after")
+    def _boolean_process(self):
+        if self.placement == "boolean" and self.process != "penetrable":
+            raise ValueError("placement: 'boolean' is the penetrable process; drop "
+                             "process: cherry_pit")
+        return self

@@ -239,6 +239,27 @@ class SolverOptions(Strict):
                                                                "hyperelastic forms")
     timeout_s: float | None = Field(14400.0, gt=0, description="wall-time budget of one run, s "
                                     "(the run fails TIMEOUT rather than hang; null: no limit)")
+    model: Literal["fem", "network"] = Field(
+        "fem", description="'fem': finite elements (mechanics + electrostatics); 'network': "
+                           "droplets as nodes and necks as resistors with a link law, centres "
+                           "carried affinely by the stretch, Kirchhoff's laws at every load step "
+                           "(lmee_hpc.network; the mesh and mechanics options are not used)")
+    link_law: str = Field(
+        "affine", pattern=r"^(affine|law-[0-9a-f]{16})$",
+        description="link law of the network model: 'affine' (thin wires carried by the "
+                    "stretch) or the id of a law fitted by `lmee network fit`")
+
+    @model_serializer(mode="wrap")
+    def _omit_fem_defaults(self, handler):
+        # Left out at their defaults, so the canonical JSON and the id of every finite-element
+        # run is what it was before the network model existed.
+        d = handler(self)
+        if isinstance(d, dict):
+            if d.get("model") == "fem":
+                d.pop("model")
+            if d.get("link_law") == "affine":
+                d.pop("link_law")
+        return d
 
 
 class Outputs(Strict):
@@ -271,3 +292,19 @@ class SceneSpec(Strict):
     mesh: MeshOptions = MeshOptions()
     solver: SolverOptions = SolverOptions()
     outputs: Outputs = Outputs()
+
+    @model_validator(mode="after")
+    def _model_fits_scene(self):
+        net = self.solver.model == "network"
+        if getattr(self.geometry, "placement", "sequential") == "boolean" and not net:
+            raise ValueError("geometry.placement: 'boolean' has no near-tangent rule and cannot "
+                             "be meshed; use it with solver.model: network")
+        if net and self.geometry.family == "cylinder":
+            raise ValueError("solver.model: the network model needs droplets; the cylinder "
+                             "family has none (its answer is Pouillet's λ² − 1)")
+        if net and self.outputs.error_estimate != "none":
+            raise ValueError("outputs.error_estimate: a mesh estimate; the network model "
+                             "carries its own (error_method), drop this option")
+        if self.solver.link_law != "affine" and not net:
+            raise ValueError("solver.link_law: only used by solver.model: network")
+        return self

@@ -155,3 +155,24 @@ class CurvePoint(Base):
     newton_iterations: Mapped[int | None] = mapped_column(Integer)
     cutbacks: Mapped[int | None] = mapped_column(Integer)
     electro_iterations: Mapped[int | None] = mapped_column(Integer)
+
+
+class LinkLawRecord(Base):
+    """A link law of the network model (:mod:`lmee_hpc.network.law`), fitted from the results
+    of a calibration job (``lmee network fit``). ``law_id`` is the content hash of ``law``, the
+    name a spec gives in ``solver.link_law``. Added after schema version 2 without a version
+    bump: an older database gets this table on the first fit (``checkfirst``)."""
+
+    __tablename__ = "link_laws"
+    law_id: Mapped[str] = mapped_column(String(40), primary_key=True)
+    kind: Mapped[str] = mapped_column(String(16))                 # "table" | "form"
+    job_id: Mapped[str | None] = mapped_column(String(64), index=True)  # the calibration job
+    code_version: Mapped[str] = mapped_column(String(40))
+    n_points: Mapped[int] = mapped_column(Integer)                # calibration points used
+    n_held_back: Mapped[int] = mapped_column(Integer)
+    fit_rms: Mapped[float | None] = mapped_column(Float)          # relative, over calibration
+    fit_max: Mapped[float | None] = mapped_column(Float)
+    held_back_rms: Mapped[float | None] = mapped_column(Float)    # relative, held-back points
+    held_back_max: Mapped[float | None] = mapped_column(Float)
+    law: Mapped[dict[str, Any]] = mapped_column(JSON)             # LinkLaw.to_dict()
+    created_at: Mapped[float] = mapped_column(Float)
