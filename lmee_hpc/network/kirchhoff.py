@@ -30,8 +30,9 @@ from ..errors import LinearSolverFailed
 
 __all__ = ["DIRECT_LIMIT", "Solution", "solve"]
 
-#: Below this many unknowns the sparse LU is faster than AMG-CG (bench/network_scale.py).
-DIRECT_LIMIT = 20_000
+#: Below this many unknowns SuperLU is faster than pyamg CG (measured: 0.3 against 1.3 s at
+#: 8·10⁴ nodes, 2.2 against 4.6 s at 2.5·10⁵; a tie at 8.5·10⁵, where LU needs 1.5 × the memory).
+DIRECT_LIMIT = 300_000
 
 
 @dataclass
@@ -65,56 +66,82 @@ def solve(n: int, links: np.ndarray, g: np.ndarray, lo: np.ndarray, g_lo: np.nda
         n: number of droplets.
         links: (m, 2) index pairs; g: (m,) their conductances (> 0, finite).
         lo, g_lo: droplets cut by x = 0 and their contact conductances; hi, g_hi likewise at x = L.
+            An infinite contact conductance (a droplet centred on the face) makes the droplet
+            part of the electrode: its potential is fixed (eliminated, not penalised, so the
+            system keeps the conditioning of the links).
         rtol: relative residual of the iterative solve.
         method: "direct", "amg" or "auto" (by :data:`DIRECT_LIMIT`).
 
     Raises:
-        LinearSolverFailed: CG did not reach ``rtol``, or the solution is not finite.
+        LinearSolverFailed: CG did not reach ``rtol``, or no current flows.
     """
     t0 = time.perf_counter()
     links = np.asarray(links, np.int64).reshape(-1, 2)
+    lo, hi = np.asarray(lo, np.int64), np.asarray(hi, np.int64)
+    g_lo, g_hi = np.asarray(g_lo, float), np.asarray(g_hi, float)
+    fixed = np.full(n, np.nan)
+    fixed[hi[np.isinf(g_hi)]] = 0.0
+    fixed[lo[np.isinf(g_lo)]] = 1.0
+    free = np.isnan(fixed)
+    nl, nh = np.isfinite(g_lo), np.isfinite(g_hi)
     diag = np.zeros(n)
-    np.add.at(diag, lo, g_lo)
-    np.add.at(diag, hi, g_hi)
+    np.add.at(diag, lo[nl], g_lo[nl])
+    np.add.at(diag, hi[nh], g_hi[nh])
     b = np.zeros(n)
-    np.add.at(b, lo, g_lo)
+    np.add.at(b, lo[nl], g_lo[nl])
     A = _matrix(n, links, g, diag)
+    V = np.where(free, 0.0, fixed)
+    b = b - A @ np.where(free, 0.0, fixed)
+    idx = np.flatnonzero(free)
+    Au = A[idx][:, idx].tocsr()
+    bu = b[idx]
     if method == "auto":
-        method = "direct" if n <= DIRECT_LIMIT else "amg"
+        method = "direct" if len(idx) <= DIRECT_LIMIT else "amg"
     its = 0
-    if method == "direct":
+    if not len(idx):
+        pass
+    elif method == "direct":
         from scipy.sparse.linalg import spsolve
-        V = spsolve(A.tocsc(), b)
+        V[idx] = spsolve(Au.tocsc(), bu)
     else:
         import pyamg
         from scipy.sparse.linalg import cg
-        ml = pyamg.smoothed_aggregation_solver(A, symmetry="symmetric", max_coarse=500)
+        ml = pyamg.smoothed_aggregation_solver(Au, symmetry="symmetric", max_coarse=500)
         M = ml.aspreconditioner(cycle="V")
         count = [0]
 
         def cb(_x):
             count[0] += 1
         kw = {"rtol": rtol} if "rtol" in cg.__code__.co_varnames else {"tol": rtol}
-        V, info = cg(A, b, M=M, maxiter=500, callback=cb, atol=0.0, **kw)
+        x, info = cg(Au, bu, M=M, maxiter=500, callback=cb, atol=0.0, **kw)
         its = count[0]
         if info != 0:
-            res = float(np.linalg.norm(b - A @ V) / np.linalg.norm(b))
+            res = float(np.linalg.norm(bu - Au @ x) / np.linalg.norm(bu))
             raise LinearSolverFailed(f"network CG+AMG did not converge in {its} iterations "
                                      f"(relative residual {res:.2e} > {rtol:g})")
+        V[idx] = x
     if not np.all(np.isfinite(V)):
         raise LinearSolverFailed("network solve gave a non-finite potential")
-    i_lo = g_lo * (1.0 - V[lo])
-    i_hi = g_hi * V[hi]
-    current = float(i_lo.sum())
+    dv = V[links[:, 0]] - V[links[:, 1]]
+    ie = g * dv
+    # current leaving the x = 0 electrode: through its finite contacts, and out of its fixed
+    # droplets along their links
+    with np.errstate(invalid="ignore"):
+        i_lo = np.where(nl, g_lo * (1.0 - V[lo]), 0.0)
+        i_hi = np.where(nh, g_hi * V[hi], 0.0)
+    at1 = fixed == 1.0
+    at0 = fixed == 0.0
+    current = float(i_lo.sum() + ie[at1[links[:, 0]]].sum() - ie[at1[links[:, 1]]].sum())
+    out_hi = float(i_hi.sum() + ie[at0[links[:, 1]]].sum() - ie[at0[links[:, 0]]].sum())
     if not current > 0:
         raise LinearSolverFailed("no current flows between the electrodes")
-    imbalance = abs(current - float(i_hi.sum())) / current
+    imbalance = abs(current - out_hi) / current
     omega = 1.0 / current
-    dv = V[links[:, 0]] - V[links[:, 1]]
     # power share of element e: Ω_e I_e² / (Ω I²) = g_e ΔV_e² / I  (V = 1 across the sample)
     link_share = g * dv * dv / current
-    contact_share = np.concatenate([i_lo ** 2 / g_lo, i_hi ** 2 / g_hi]) / current
+    with np.errstate(divide="ignore", invalid="ignore"):
+        contact_share = np.concatenate([np.where(nl, i_lo ** 2 / g_lo, 0.0),
+                                        np.where(nh, i_hi ** 2 / g_hi, 0.0)]) / current
     return Solution(omega=omega, potential=V, link_share=link_share,
                     contact_share=contact_share, iterations=its, method=method,
                     imbalance=imbalance, seconds=time.perf_counter() - t0)
-

@@ -90,16 +90,16 @@ def solve_curve(net: Network, law: LinkLaw, lams, rho: float = 0.0, gamma_s: flo
     h, r = _contacts(net)
     r0_links = st.omega0 * law.link_scale(st)
     r0_contacts = contact_proxy(h, r) * law.contact_scale()
-    # a droplet centred on a face has zero contact resistance: give it a conductance that is
-    # large against every link, not infinite
-    cap = 1e-9 * max(float(np.min(r0_links)) if len(r0_links) else 1.0, 1e-12)
+    # a droplet centred on a face (zero contact resistance) is part of the electrode
+    ideal = r0_contacts <= 1e-12 * (float(np.median(r0_links)) if len(r0_links) else 1.0)
     nlo = len(net.lo)
     out = []
     for lam in [1.0, *lams]:
         f = law.link_factor(st, lam, rho, gamma_s) if lam != 1.0 else np.ones(len(st.k))
         fc = law.contact_factor(np.abs(h) / r, lam) if lam != 1.0 else np.ones(len(h))
         g = 1.0 / (r0_links * f)
-        gc = 1.0 / np.maximum(r0_contacts * fc, cap)
+        with np.errstate(divide="ignore"):
+            gc = np.where(ideal, np.inf, 1.0 / (r0_contacts * fc))
         if not (np.all(np.isfinite(g)) and np.all(g > 0)):
             raise GeometryInvalid(f"a link has no finite positive conductance at λ = {lam:g} "
                                   "(degenerate neck)", parameter="geometry")
