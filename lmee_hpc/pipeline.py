@@ -107,8 +107,8 @@ def solve_scene(spec: SceneSpec, scene, comm: MPI.Comm = MPI.COMM_WORLD, progres
         mech = Mechanics(ms, lm_model=mat.lm_model, lm_ratio=mat.lm_ratio, quadrature_degree=sol.quadrature_degree,
                          rtol=sol.newton_rtol, atol=sol.newton_atol, max_it=sol.newton_max_it,
                          linear_solver=sol.mechanics, timings=timings)
-    es = Electrostatics(ms, mech, degree=sol.electro_degree,
-                        rtol=sol.electro_rtol, timings=timings)
+    es = Electrostatics(ms, mech, degree=sol.electro_degree, rtol=sol.electro_rtol,
+                        timings=timings, terminals=scene.terminals)
     omega0_hat = es.resistance() / factor
     steps: list[StepRecord] = []
     lams = [1.0 + (ld.lambda_max - 1.0) * i / ld.steps for i in range(1, ld.steps + 1)]

@@ -299,6 +299,10 @@ def run_worker(url: str | None = None, results_root: str | Path | None = None, *
         for sig in (signal.SIGTERM, signal.SIGINT):
             old[sig] = signal.signal(sig, on_signal)
 
+    # network runs look up their stored link law (solver.link_law) in this worker's database
+    env_db = os.environ.get("LMEE_DB")
+    if groot:
+        os.environ["LMEE_DB"] = store.url
     try:
         runs = 0
         while True:
@@ -334,6 +338,11 @@ def run_worker(url: str | None = None, results_root: str | Path | None = None, *
                 summary.reason = "terminated"
                 break
     finally:
+        if groot:
+            if env_db is None:
+                os.environ.pop("LMEE_DB", None)
+            else:
+                os.environ["LMEE_DB"] = env_db
         for sig, h in old.items():
             signal.signal(sig, h)
         if display is not None:

@@ -249,6 +249,9 @@ def build_scene(geometry) -> Scene:
     if family == "random":
         from .random import build_random_scene
         return build_random_scene(geometry)
+    if family in ("pair", "contact"):
+        from .pair import build_terminal_scene
+        return build_terminal_scene(geometry)
     layout = family_layout(geometry)
     c, length = _place(layout, family)
     r = np.asarray(layout.radii, dtype=float)

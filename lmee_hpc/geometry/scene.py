@@ -93,6 +93,11 @@ class Scene:
         percolates: whether a chain of droplets joins x = 0 to x = L. Only random scenes can be
             False (a result, not an error); then ``path`` is None.
         network: connectivity of all placed droplets (random family only), else None.
+        terminals: electrodes inside the droplets instead of the end faces (link-law
+            calibration scenes, :mod:`.pair`): two entries, each "face" (the LM on x = 0, or on
+            x = L for the second) or (centre, radius, normal): the LM within that droplet on
+            the side of the plane through its centre that the normal points to; () means the
+            end faces.
     """
 
     family: str
@@ -108,6 +113,7 @@ class Scene:
     mirror: tuple[str, ...] = ()
     percolates: bool = True
     network: NetworkStats | None = None
+    terminals: tuple = ()
 
     @property
     def length(self) -> float:

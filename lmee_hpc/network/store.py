@@ -22,8 +22,11 @@ def _table(store) -> None:
     LinkLawRecord.__table__.create(store.engine, checkfirst=True)
 
 
-def save_law(store, law: LinkLaw, job_id: str | None) -> str:
-    """Store ``law`` (idempotent: the same content is one row). Returns its id."""
+def save_law(store, law: LinkLaw, job_id) -> str:
+    """Store ``law`` (idempotent: the same content is one row) with its calibration job id(s)
+    (``job_id``: one id or a list; the first is the indexed column). Returns the law's id."""
+    if isinstance(job_id, (list, tuple)):
+        job_id = job_id[0] if job_id else None
     from ..store.models import LinkLawRecord
     _table(store)
     d = law.to_dict()

@@ -30,6 +30,18 @@ from .dofs import assemble, global_min
 from .kinematics import deformation_gradient, pulled_back_conductivity
 
 
+def _half_droplet(centre, radius, normal):
+    """Marker of the points of a droplet on the side of its mid-plane that ``normal`` points
+    to (reference coordinates, in R); a 1e-9 R margin keeps the plane itself out."""
+    c, n = np.asarray(centre, float)[:, None], np.asarray(normal, float)[:, None]
+
+    def inside(x):
+        q = x - c
+        return (np.einsum("ij,ij->j", q, q) <= (radius + 1e-9) ** 2) & \
+            (np.einsum("ij,ij->j", q, n) > 1e-9)
+    return inside
+
+
 class Electrostatics:
     """Resistance of the LM network for the current displacement (collective).
 
@@ -43,10 +55,14 @@ class Electrostatics:
         degree: Lagrange degree of φ.
         rtol: CG relative tolerance.
         timings: dict to which stage times are added (seconds).
+        terminals: () for the end faces; else two terminals (φ = 0, φ = 1) of
+            :attr:`lmee_hpc.geometry.scene.Scene.terminals` ("face" or (centre, radius,
+            normal)): the potential is fixed on the LM dofs of each terminal region, in the
+            reference configuration (the regions are material and move with the droplet).
     """
 
     def __init__(self, ms, mech=None, degree: int = 2, rtol: float = 1e-10,
-                 timings: dict | None = None):
+                 timings: dict | None = None, terminals: tuple = ()):
         self.ms = ms
         self.mech = mech
         self.timings = timings if timings is not None else {}
@@ -85,13 +101,16 @@ class Electrostatics:
         tol = 1e-9 * max(1.0, hi - lo)
         left = locate_entities_boundary(sub, fdim, lambda x: np.abs(x[0] - lo) < tol)
         right = locate_entities_boundary(sub, fdim, lambda x: np.abs(x[0] - hi) < tol)
-        if min(self.comm.allreduce(len(left), op=MPI.SUM),
-               self.comm.allreduce(len(right), op=MPI.SUM)) == 0:
-            raise LinearSolverFailed("the liquid metal does not touch both end faces: no electrode")
-        self.bcs = [fem.dirichletbc(compat.ScalarType(0.0),
-                                    fem.locate_dofs_topological(V, fdim, left), V),
-                    fem.dirichletbc(compat.ScalarType(1.0),
-                                    fem.locate_dofs_topological(V, fdim, right), V)]
+        dofs = [fem.locate_dofs_topological(V, fdim, left),
+                fem.locate_dofs_topological(V, fdim, right)]
+        for i, term in enumerate(terminals):
+            if term != "face":
+                dofs[i] = fem.locate_dofs_geometrical(V, _half_droplet(*term))
+        if min(self.comm.allreduce(len(d), op=MPI.SUM) for d in dofs) == 0:
+            raise LinearSolverFailed("the liquid metal does not touch both electrodes (end "
+                                     "faces or terminals): no electrode")
+        self.bcs = [fem.dirichletbc(compat.ScalarType(float(v)), d, V)
+                    for v, d in zip((0.0, 1.0), dofs)]
         self.A = fem.petsc.create_matrix(self.a)
         self.b = fem.petsc.create_vector(self.L)
         ksp = PETSc.KSP().create(self.comm)

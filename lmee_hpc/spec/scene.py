@@ -156,17 +156,50 @@ class CustomGeometry(_Geometry):
         return self
 
 
+class PairGeometry(_Geometry):
+    """Two linked droplets at angle θ in a box, with terminals at their mid-planes: one link of
+    the network model (lmee_hpc.geometry.pair); its Ω is that link's resistance."""
+
+    family: Literal["pair"] = "pair"
+    k: Spacing = 1.7
+    theta: AngleDeg = Field(0.0, ge=0, le=90)
+    ratio: float = Field(1.0, ge=0.3, le=1.0, description="radius of droplet 1 / radius of "
+                                                          "droplet 0 (R)")
+    gap: float = Field(3.0, ge=0.5, le=50, description="elastomer between the liquid metal "
+                                                       "and each grip along x, in R")
+
+    @field_validator("k")
+    @classmethod
+    def _k(cls, v):
+        if not 1.0 <= v < 2.0:
+            raise ValueError(f"k = {v}: the pair scene needs 1 ≤ k < 2 (its mid-plane "
+                             "terminals must not reach into the other droplet)")
+        return v
+
+
+class ContactGeometry(_Geometry):
+    """One droplet cut by the electrode face x = 0, centre at x = h, with a terminal at its
+    mid-plane x = h: one electrode contact of the network model (lmee_hpc.geometry.pair)."""
+
+    family: Literal["contact"] = "contact"
+    h: float = Field(0.5, ge=0.1, lt=0.95, description="distance of the droplet centre from "
+                                                       "the face x = 0, in R (at h = 0 the "
+                                                       "terminal would touch the face)")
+    gap: float = Field(3.0, ge=0.5, le=50, description="elastomer between the droplet and the "
+                                                       "grip x = L, in R")
+
+
 #: Deterministic families. The job layer extends this union (random clusters).
 DETERMINISTIC_GEOMETRIES = (CylinderGeometry, LinearGeometry, SawtoothGeometry, HorseshoeGeometry,
                             RectangularGeometry, DiamondGeometry, TetrahedralGeometry,
-                            PentahedralGeometry, CustomGeometry)
+                            PentahedralGeometry, CustomGeometry, PairGeometry, ContactGeometry)
 
 from .random import RandomGeometry  # noqa: E402  (subclasses _Geometry above)
 
 Geometry = Annotated[
     Union[CylinderGeometry, LinearGeometry, SawtoothGeometry, HorseshoeGeometry,
           RectangularGeometry, DiamondGeometry, TetrahedralGeometry, PentahedralGeometry,
-          CustomGeometry, RandomGeometry],
+          CustomGeometry, PairGeometry, ContactGeometry, RandomGeometry],
     Field(discriminator="family"),
 ]
 
