@@ -1,4 +1,4 @@
-"""``lmee report curves|gamma|accuracy``: PNG plots and CSV tables from the store."""
+"""``lmee report curves|gamma|sample|accuracy``: PNG plots and CSV tables from the store."""
 
 from __future__ import annotations
 
@@ -50,6 +50,17 @@ def gamma(job: JobOpt = None, out: OutOpt = Path("report"), family: FamilyOpt = 
     from ..report import gamma_report
 
     _plot(gamma_report, job, out, family, db)
+
+
+@report_app.command("sample")
+@handle_errors
+def sample(job: JobOpt = None, out: OutOpt = Path("report"), family: FamilyOpt = None,
+           db: DbOpt = None) -> None:
+    """Sample-scale G against φ (95 % intervals) and against γ_path, Pouillet's 2 marked, with
+    the G(γ) curve of any deterministic pattern job given beside the random ones."""
+    from ..report import sample_report
+
+    _plot(sample_report, job, out, family, db)
 
 
 @report_app.command("accuracy")

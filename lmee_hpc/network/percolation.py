@@ -92,8 +92,13 @@ def fit_midpoint(phis, k, n) -> Midpoint:
 
 def crossing(phis, p1, p2) -> float | None:
     """φ where the curves p1(φ), p2(φ) cross (linear interpolation of p2 − p1), or None."""
-    d = np.asarray(p2, float) - np.asarray(p1, float)
+    p1, p2 = np.asarray(p1, float), np.asarray(p2, float)
+    d = p2 - p1
+    # only where neither curve is flat at 0 or 1 (there they "cross" trivially)
+    live = ~(((p1 == 0) & (p2 == 0)) | ((p1 == 1) & (p2 == 1)))
     for i in range(len(d) - 1):
+        if not (live[i] and live[i + 1]):
+            continue
         if d[i] == 0:
             return float(phis[i])
         if d[i] * d[i + 1] < 0:
