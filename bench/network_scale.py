@@ -6,8 +6,9 @@
 
 Scene: a cube of Boolean penetrable monodisperse droplets (``placement: boolean``) at φ = 0.35,
 side L = (N·(4π/3)/η)^(1/3) R with η = −ln(1 − φ) so that the expected count is N, seed 0, the
-affine link law, λ_max = 1.5 in one load step (two Kirchhoff solves, and two more for the
-error estimate of the affine law). Each size runs in its own process (a clean peak RSS), the
+affine link law, λ_max = 1.5 in one load step (two Kirchhoff solves, and one more, at λ_max,
+for the error estimate of the affine law). Wall time and CPU time are both
+printed: on a shared machine the wall time includes waiting for a core. Each size runs in its own process (a clean peak RSS), the
 full ``run_scene`` of a ``solver.model: network`` spec: placement, Monte Carlo φ, network
 (KD-tree links, components), the solves, the path of least resistance. Printed: droplets,
 links kept, seconds per stage, peak memory, and the log–log slope of total time against N.
@@ -55,7 +56,9 @@ def child(n: float, solvers: bool) -> dict:
            "placement_s": net["placement_s"], "geometry_s": r.timings["geometry"],
            "solve_s": r.timings["solve"], "path_s": r.timings["path"], "total_s": total,
            "method": net["solve_method"], "cg_its": net["cg_iterations"],
-           "peak_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0}
+           "peak_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0,
+           "cpu_s": resource.getrusage(resource.RUSAGE_SELF).ru_utime
+           + resource.getrusage(resource.RUSAGE_SELF).ru_stime}
     if solvers:
         from lmee_hpc.network.graph import boolean_placement, build_network
         from lmee_hpc.network.kirchhoff import solve
@@ -94,12 +97,12 @@ def main() -> None:
         print(json.dumps(rows[-1]), flush=True)
     print(f"\nmachine: {platform.node()} {os.cpu_count()} cores, Python {platform.python_version()}")
     print("| droplets N | L/R | nodes kept | links | placement s | geometry s | solves s | "
-          "path s | total s | peak MB | Kirchhoff | ΔΩ/Ω0(1.5) ± est |")
-    print("|---|---|---|---|---|---|---|---|---|---|---|---|")
+          "path s | total s (wall) | CPU s | peak MB | Kirchhoff | ΔΩ/Ω0(1.5) ± est |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|---|")
     for r in rows:
         print(f"| {r['N']} | {r['L']:.1f} | {r['nodes']} | {r['links']} | {r['placement_s']:.2f} "
               f"| {r['geometry_s']:.2f} | {r['solve_s']:.2f} | {r['path_s']:.2f} | "
-              f"{r['total_s']:.2f} | {r['peak_mb']:.0f} | {r['method']} {r['cg_its']} | "
+              f"{r['total_s']:.2f} | {r.get('cpu_s', float('nan')):.1f} | {r['peak_mb']:.0f} | {r['method']} {r['cg_its']} | "
               f"{r['dR_1.5']:.4f} ± {r['err']:.3f} |")
     if len(rows) > 1:
         import numpy as np

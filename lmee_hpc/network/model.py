@@ -19,8 +19,8 @@ relative RMS error ε(λ) of f at the calibration points, propagated to Ω(λ)/�
 power shares wₑ (:mod:`.kirchhoff`): δ(Ω/Ω0)/(Ω/Ω0) = ε(λ) Σwₑ = ε(λ) when the errors of all links
 are alike (the estimate stored), ε(λ)·√(Σwₑ²) when independent (in ``error_detail``). With the
 affine law, ``affine_vs_eshelby``: |ΔΩ/Ω0(affine) − ΔΩ/Ω0(Eshelby)| at λ_max, the spread of two
-idealisations (the Eshelby law is the linear law of :func:`.law.eshelby_gauge`), because the
-affine law has no calibration to propagate.
+idealisations (the Eshelby law is f = exp(G_E(λ − 1)) with the small-strain slope G_E of
+:func:`.law.eshelby_gauge`), because the affine law has no calibration to propagate.
 
 Serial: on a group of several ranks, rank 0 computes and broadcasts the result.
 """
@@ -84,8 +84,9 @@ def _contacts(net: Network):
 
 
 def solve_curve(net: Network, law: LinkLaw, lams, rho: float = 0.0, gamma_s: float = 0.0,
-                method: str = "auto") -> list[Solution]:
-    """Kirchhoff solutions at λ = 1 and at each of ``lams`` (resistances in 1/(σR))."""
+                method: str = "auto", reference: bool = True) -> list[Solution]:
+    """Kirchhoff solutions at λ = 1 (unless ``reference`` is False) and at each of ``lams``
+    (resistances in 1/(σR))."""
     st = link_states(net.centres, net.radii, net.links)
     h, r = _contacts(net)
     r0_links = st.omega0 * law.link_scale(st)
@@ -94,7 +95,7 @@ def solve_curve(net: Network, law: LinkLaw, lams, rho: float = 0.0, gamma_s: flo
     ideal = r0_contacts <= 1e-12 * (float(np.median(r0_links)) if len(r0_links) else 1.0)
     nlo = len(net.lo)
     out = []
-    for lam in [1.0, *lams]:
+    for lam in ([1.0] if reference else []) + list(lams):
         f = law.link_factor(st, lam, rho, gamma_s) if lam != 1.0 else np.ones(len(st.k))
         fc = law.contact_factor(np.abs(h) / r, lam) if lam != 1.0 else np.ones(len(h))
         g = 1.0 / (r0_links * f)
@@ -108,14 +109,16 @@ def solve_curve(net: Network, law: LinkLaw, lams, rho: float = 0.0, gamma_s: flo
 
 
 class _EshelbyLaw(AffineLaw):
-    """Linear small-strain law f = 1 + G_E(k, θ)(λ − 1) (:func:`.law.eshelby_gauge`), for the
-    error estimate of the affine law; contacts as the affine law."""
+    """The small-strain Eshelby slope as a law, f = exp(G_E(k, θ)(λ − 1)) with
+    G_E of :func:`.law.eshelby_gauge` clipped to [−5, 5] (the estimate diverges for necks
+    thinner than ~0.2 R, where a small-strain argument says nothing), for the error estimate of
+    the affine law; contacts as the affine law."""
 
     name = "eshelby"
 
     def link_factor(self, st, lam, rho=0.0, gamma_s=0.0):
         k = np.clip(st.k, 1e-3, 1.999)
-        return np.maximum(1.0 + eshelby_gauge(k, st.theta) * (lam - 1.0), 1e-3)
+        return np.exp(np.clip(eshelby_gauge(k, st.theta), -5.0, 5.0) * (lam - 1.0))
 
 
 def resolve_law(name: str) -> LinkLaw:
@@ -213,6 +216,10 @@ def _run(spec, progress) -> RunResult:
         facts["links_outside_calibration"] = law.clamped(st, 1.0, rho, gamma_s)
     timings["total"] = time.perf_counter() - t_start
     warnings = []
+    fixed_rho = getattr(law, "fixed", {}).get("rho")
+    if fixed_rho is not None and abs(fixed_rho - rho) > 1e-12:
+        warnings.append(f"the link law was calibrated with neck rims ρ = {fixed_rho:g} R; this "
+                        f"scene has mesh.neck_fillet = {rho:g} R")
     if facts.get("links_outside_calibration"):
         warnings.append(f"{facts['links_outside_calibration']} of {len(net.links)} links lie "
                         "outside the calibrated range of the link law and were evaluated at its "
@@ -236,8 +243,9 @@ def _error_estimate(net, law, lams, sols, rho, gamma_s):
     lam = lams[-1]
     dR = sols[-1].omega / sols[0].omega - 1.0
     if isinstance(law, AffineLaw):
-        esh = solve_curve(net, _EshelbyLaw(), [lam], rho, gamma_s)
-        dR_e = esh[1].omega / esh[0].omega - 1.0
+        # both laws have f = 1 at λ = 1 and the same contacts: one more solve, at λ_max
+        esh = solve_curve(net, _EshelbyLaw(), [lam], rho, gamma_s, reference=False)
+        dR_e = esh[0].omega / sols[0].omega - 1.0
         return abs(dR - dR_e), "affine_vs_eshelby", {
             "quantity": "dR_at_lambda_max", "affine": dR, "eshelby": dR_e,
             "note": "spread of two idealised laws; no calibration to propagate"}

@@ -27,7 +27,7 @@ def test_straight_chain_is_the_series_sum_and_pouillet():
     assert [s.dR for s in r.steps] == pytest.approx([s.lam ** 2 - 1 for s in r.steps], rel=1e-10)
     assert r.gauge_factor == pytest.approx(2.0, rel=1e-9)
     assert r.error_method == "affine_vs_eshelby"
-    expected = abs(0.5 * float(eshelby_gauge(1.7, 0.0)) - 1.25)
+    expected = abs(math.expm1(0.5 * float(eshelby_gauge(1.7, 0.0))) - 1.25)
     assert r.error_estimate == pytest.approx(expected, rel=1e-9)
     assert r.gamma_path == math.inf and r.tortuosity == pytest.approx(1.0)
     assert r.checks["network"]["max_current_imbalance"] < 1e-10
