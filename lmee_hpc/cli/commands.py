@@ -25,6 +25,7 @@ def _submit(spec: Path, db: str | None, results: str | None, quiet: bool = False
     plans = job.expand()  # every run validated before the database is touched
     store = open_store(db, results)
     try:
+        _check_link_laws(store, plans)
         rep = submit(store, job, plans, source=str(spec.resolve()),
                      output_dir=str(out_dir) if out_dir else None)
     finally:
@@ -36,6 +37,20 @@ def _submit(spec: Path, db: str | None, results: str | None, quiet: bool = False
                    + (f", {rep.n_runs - rep.n_new} already in the database"
                       if rep.n_new < rep.n_runs else ""))
     return rep
+
+
+def _check_link_laws(store, plans) -> None:
+    """Network runs may name only link laws this database holds (refused before queueing)."""
+    from ..errors import SpecInvalid
+    names = {p.scene.solver.link_law for p in plans if p.scene.solver.model == "network"}
+    names.discard("affine")
+    if not names:
+        return
+    from ..network.store import load_law
+    missing = sorted(n for n in names if load_law(n, store=store) is None)
+    if missing:
+        raise SpecInvalid(f"solver.link_law: no stored link law {', '.join(missing)} in this "
+                          "database (see `lmee network laws`; fit one with `lmee network fit`)")
 
 
 def _setup_logging(verbose: bool) -> None:

@@ -39,7 +39,7 @@ from ..result import RunResult, StepRecord
 from .graph import (Network, boolean_placement, build_network, coverage, path_of_least_resistance,
                     path_statistics)
 from .kirchhoff import Solution, solve
-from .law import AffineLaw, LinkLaw, contact_proxy, eshelby_gauge, link_states
+from .law import AffineLaw, LinkLaw, TableLaw, contact_proxy, eshelby_gauge, link_states
 
 __all__ = ["affine_centres", "network_of_spec", "run_network", "solve_curve"]
 
@@ -211,7 +211,7 @@ def _run(spec, progress) -> RunResult:
                  current_carrying_links=carrying,
                  solve_method=sols[0].method, max_current_imbalance=max(s.imbalance for s in sols),
                  cg_iterations=[s.iterations for s in sols])
-    if isinstance(law, AffineLaw) is False and hasattr(law, "clamped"):
+    if isinstance(law, TableLaw):
         st = link_states(net.centres, net.radii, net.links)
         facts["links_outside_calibration"] = law.clamped(st, 1.0, rho, gamma_s)
     timings["total"] = time.perf_counter() - t_start

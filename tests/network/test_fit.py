@@ -102,3 +102,13 @@ def test_fit_store_and_use(store, monkeypatch):
         [synthetic_f(1.7, 0, s.lam) - 1 for s in r.steps], rel=1e-9)
     assert r.error_method == "law_fit_propagation" and r.error_estimate < 1e-9
     assert r.solver_options["link_law"] == law_id
+
+
+def test_submit_refuses_an_unknown_link_law(tmp_path):
+    from svc import lmee
+    job = tmp_path / "j.yaml"
+    job.write_text("name: j\ngeometry: {family: linear}\n"
+                   "solver: {model: network, link_law: law-0123456789abcdef}\n")
+    out = lmee("submit", job, "--db", f"sqlite:///{tmp_path / 'x.db'}")
+    assert out.returncode == 2 and "solver.link_law" in out.stderr
+    assert "law-0123456789abcdef" in out.stderr
