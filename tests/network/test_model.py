@@ -93,3 +93,12 @@ def test_affine_law_gauge_at_two_angles():
     h = 1e-6
     g = (law.link_factor(st, 1 + h) - law.link_factor(st, 1 - h)) / (2 * h)
     assert g == pytest.approx([2.0, -1.0, 0.0], abs=1e-6)
+
+
+@pytest.mark.mpi
+def test_every_rank_gets_the_same_network_result(comm):
+    # rank 0 computes, the group receives its record (the model is serial SciPy)
+    spec = _spec({"family": "random", "Lx": 8, "Ly": 8, "Lz": 8, "phi": 0.35, "seed": 4})
+    r = run_scene(spec, comm)
+    values = comm.allgather((r.omega0_dimless, r.dR_at_lambda_max, r.ranks))
+    assert all(v == values[0] for v in values) and values[0][2] == comm.size
