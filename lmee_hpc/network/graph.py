@@ -28,6 +28,7 @@ electrodes are kept (the others carry no current).
 
 from __future__ import annotations
 
+import itertools
 import math
 from dataclasses import dataclass, field
 
@@ -128,17 +129,13 @@ def coverage(centres: np.ndarray, radii: np.ndarray, lo, hi, samples: int = 200_
     lo, hi = np.asarray(lo, float), np.asarray(hi, float)
     rng = np.random.Generator(np.random.PCG64(seed))
     pts = lo + (hi - lo) * rng.random((samples, 3))
-    tree = cKDTree(centres)
-    rmax = float(np.max(radii))
-    if np.all(radii == rmax):
-        d, _ = tree.query(pts, distance_upper_bound=rmax)
-        inside = d < rmax
-    else:
-        inside = np.zeros(samples, dtype=bool)
-        for k, cand in enumerate(tree.query_ball_point(pts, rmax)):
-            if cand:
-                c = np.asarray(cand)
-                inside[k] = bool(np.any(np.linalg.norm(centres[c] - pts[k], axis=1) < radii[c]))
+    # a KD-tree of the sample points, queried with each droplet's own radius: exact for any
+    # radius law, and the returns number about η·samples in all
+    ptree = cKDTree(pts)
+    inside = np.zeros(samples, dtype=bool)
+    hits = ptree.query_ball_point(centres, radii, return_sorted=False)
+    flat = np.fromiter(itertools.chain.from_iterable(hits), dtype=np.int64)
+    inside[flat] = True
     phi = float(inside.mean())
     return phi, math.sqrt(max(phi * (1.0 - phi), 1e-300) / samples)
 
