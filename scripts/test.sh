@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # Install (scripts/setup.sh --test: as root, or as a user with sudo for apt-get), start the test
-# services, run the whole test suite: serially, then the MPI-marked physics tests again on 2 ranks.
+# services, run the whole test suite: serially, then the MPI-marked physics and network tests again on 2
+# ranks.
 #
 #   bash scripts/test.sh                 # everything
 #   bash scripts/test.sh tests/physics   # extra arguments go to the serial pytest call
@@ -22,7 +23,7 @@ status=0
 if [ $status = 0 ] && [ $# = 0 ]; then
   echo "== MPI: physics tests on 2 ranks =="
   mpirun -n 2 --bind-to core "$py" -m pytest -q -m mpi -p no:cacheprovider \
-      tests/physics || status=$?
+      tests/physics tests/network || status=$?
   [ $status = 5 ] && status=0
 fi
 exit $status
