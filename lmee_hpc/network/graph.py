@@ -167,7 +167,6 @@ def build_network(centres: np.ndarray, radii: np.ndarray, length: float,
     hi = np.abs(x - length) < radii
     graph = coo_matrix((np.ones(len(links)), (links[:, 0], links[:, 1])), shape=(n, n))
     ncomp, label = connected_components(graph, directed=False)
-    good = np.zeros(ncomp, dtype=bool)
     touch_lo = np.zeros(ncomp, dtype=bool)
     touch_hi = np.zeros(ncomp, dtype=bool)
     touch_lo[label[lo]] = True

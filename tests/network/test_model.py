@@ -63,10 +63,12 @@ def test_random_cluster_record_and_dead_ends():
     assert d["solver_options"]["model"] == "network"
 
 
-def test_boolean_not_percolating_is_a_result():
+@pytest.mark.parametrize("placement", ["boolean", "sequential"])
+def test_not_percolating_is_a_result(placement):
     r = run_scene(_spec({"family": "random", "Lx": 20, "Ly": 6, "Lz": 6, "phi": 0.05, "seed": 0,
-                         "placement": "boolean"}), None)
+                         "placement": placement}), None)
     assert not r.percolates and r.omega0 == math.inf and r.gauge_factor is None
+    assert r.n_droplets > 0 and r.steps == []
 
 
 def test_defaults_keep_run_ids_and_invalid_combinations_fail_at_submit():
