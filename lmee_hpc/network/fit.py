@@ -13,8 +13,8 @@ Two candidate laws for f are fitted and compared on held-back runs:
 
 * **table**: multilinear interpolation on the grid of calibrated (k, θ, q, ρ, λ) values (axes
   with one value are held fixed and recorded in ``fixed``); it needs the full grid;
-* **form**: ln f = Σₘ (λ − 1)ᵐ·(a₀ₘ + a₁ₘk + a₂ₘc + a₃ₘkc), m = 1, 2, c = cos²θ
-  (8 coefficients by linear least squares; smooth in k and θ, exact at λ = 1).
+* **form**: ln f = Σₘ (λ − 1)ᵐ·(a₀ₘ + a₁ₘk + (a₂ₘ + a₃ₘk)c + (a₄ₘ + a₅ₘk)c²), m = 1, 2,
+  c = cos²θ (12 coefficients by linear least squares; smooth in k and θ, exact at λ = 1).
 
 Held-back runs (``hold_back``, default: every interior θ value at an odd position of the sorted
 θ list) are left out of a first fit of each kind; the relative error |f_law/f_FE − 1| at them is
@@ -102,14 +102,14 @@ def calibration_points(store, jobs) -> tuple[list[str], list[CalPoint]]:
 def form_eval(coef, k, theta, lam) -> np.ndarray:
     """f of the fitted form (module docstring) for arrays k, θ (degrees) and a scalar λ."""
     x = _form_basis(np.asarray(k, float), np.asarray(theta, float))
-    a = np.asarray(coef, float).reshape(2, 4)
+    a = np.asarray(coef, float).reshape(2, x.shape[1])
     t = lam - 1.0
     return np.exp(t * (x @ a[0]) + t * t * (x @ a[1]))
 
 
 def _form_basis(k, theta):
     c = np.cos(np.radians(theta)) ** 2
-    return np.column_stack([np.ones_like(k), k, c, k * c])
+    return np.column_stack([np.ones_like(k), k, c, k * c, c * c, k * c * c])
 
 
 def _fit_form(pts: list[CalPoint]) -> list[float]:
