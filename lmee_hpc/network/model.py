@@ -202,6 +202,7 @@ def _run(spec, progress) -> RunResult:
         nodes = path_of_least_resistance(net)
         path = path_statistics(net, nodes)
     timings["path"] = time.perf_counter() - t0
+    facts["gauge_factor_tellegen"] = _tellegen_gauge(net, law, sols[0], rho, gamma_s)
     share = sols[0].link_share
     carrying = int(np.count_nonzero(share > 1e-12 * max(float(share.max(initial=0.0)), 1e-300)))
     degree = np.bincount(net.links.ravel(), minlength=net.n)
@@ -235,6 +236,19 @@ def _run(spec, progress) -> RunResult:
         versions=_versions(), solver_options=_options(spec, law, sols[0].method),
         memory_peak_mb=_memory(), checks={"network": facts}, error_estimate=est,
         error_method=method, error_detail=detail, warnings=warnings)
+
+
+def _tellegen_gauge(net, law, sol, rho, gamma_s, h: float = 1e-6) -> float:
+    """G = d(Ω/Ω0)/dλ at λ = 1 without a curve fit: by Tellegen's theorem
+    dΩ/Ω = Σₑ wₑ dΩₑ/Ωₑ, so G = Σₑ wₑ fₑ'(1), the power-weighted mean of the links' (and
+    contacts') own gauge factors (central difference of the law, step h)."""
+    st = link_states(net.centres, net.radii, net.links)
+    g_links = (law.link_factor(st, 1 + h, rho, gamma_s)
+               - law.link_factor(st, 1 - h, rho, gamma_s)) / (2 * h)
+    hh, r = _contacts(net)
+    g_cont = (law.contact_factor(np.abs(hh) / r, 1 + h)
+              - law.contact_factor(np.abs(hh) / r, 1 - h)) / (2 * h)
+    return float(np.dot(sol.link_share, g_links) + np.dot(sol.contact_share, g_cont))
 
 
 def _error_estimate(net, law, lams, sols, rho, gamma_s):

@@ -48,6 +48,15 @@ def test_sawtooth_follows_the_affine_link_law(theta):
     assert r.gauge_factor == pytest.approx(2 * c2 - (1 - c2), abs=0.03 * (1 - c2))
 
 
+def test_tellegen_gauge_factor_is_the_slope_of_the_curve():
+    # G = Σ wₑ G_link,e (power-weighted link gauge factors) against a fine finite difference
+    spec = _spec({"family": "random", "Lx": 12, "Ly": 12, "Lz": 12, "phi": 0.4, "seed": 5,
+                  "placement": "boolean"}, lambda_max=1.0001, steps=1)
+    r = run_scene(spec, None)
+    slope = r.steps[0].dR / 1e-4  # the curvature term of the affine law adds O(1e-4)
+    assert r.checks["network"]["gauge_factor_tellegen"] == pytest.approx(slope, abs=5e-4)
+
+
 def test_random_cluster_record_and_dead_ends():
     spec = _spec({"family": "random", "Lx": 8, "Ly": 8, "Lz": 8, "phi": 0.35, "seed": 2,
                   "mechanics_droplets": "all"})
