@@ -81,15 +81,21 @@ def child(n: float, solvers: bool) -> dict:
 
 def main() -> None:
     ap = argparse.ArgumentParser()
-    ap.add_argument("--sizes", nargs="+", type=float, default=[1e3, 1e4, 1e5, 1e6])
+    ap.add_argument("--sizes", nargs="+", type=float, default=[1e3, 1e4, 1e5, 1e6])  # droplets
     ap.add_argument("--child", type=float)
     ap.add_argument("--solvers", action="store_true")
     ap.add_argument("--plot")
+    ap.add_argument("--replot", help="read the JSON lines of an earlier run's output instead of "
+                                     "running")
     a = ap.parse_args()
     if a.child:
         print(json.dumps(child(a.child, a.solvers)))
         return
     rows = []
+    if a.replot:
+        with open(a.replot) as fh:
+            rows = [json.loads(line) for line in fh if line.startswith("{")]
+        a.sizes = []
     for n in a.sizes:
         cmd = [sys.executable, __file__, "--child", str(n)] + (["--solvers"] if a.solvers else [])
         out = subprocess.run(cmd, capture_output=True, text=True, check=True)
@@ -123,13 +129,15 @@ def main() -> None:
         import matplotlib.pyplot as plt
         fig, ax = plt.subplots(figsize=(5, 4))
         n = [r["N"] for r in rows]
-        for key, lab in (("total_s", "total"), ("geometry_s", "placement + network"),
-                         ("solve_s", "Kirchhoff solves")):
-            ax.loglog(n, [r[key] for r in rows], "o-", label=lab)
-        ax.loglog(n, [rows[-1]["total_s"] * v / n[-1] for v in n], "k:", label="∝ N")
+        for key, lab in (("total_s", "total, wall"), ("cpu_s", "total, CPU"),
+                         ("geometry_s", "placement + network, wall"),
+                         ("solve_s", "Kirchhoff solves, wall")):
+            if all(key in r for r in rows):
+                ax.loglog(n, [r[key] for r in rows], "o-", label=lab)
+        ax.loglog(n, [rows[-1]["cpu_s"] * v / n[-1] for v in n], "k:", label="∝ N")
         ax.axhline(600, color="r", lw=0.8, ls="--", label="10 min")
         ax.set_xlabel("droplets N")
-        ax.set_ylabel("wall time, s")
+        ax.set_ylabel("time, s (wall on a shared machine; CPU)")
         ax.legend(fontsize=8)
         ax.set_title("network model, φ = 0.35, λ = 1 → 1.5")
         fig.tight_layout()
