@@ -6,9 +6,10 @@ reference, deterministic patterns run in the same store:
 * ``sample-G-phi.png``: G against the volume fraction φ, one series per radius law (and model),
   the mean over the percolating seeds with its 95 % interval (Student t, n − 1 dof);
 * ``sample-G-gamma.png``: G of every random sample against its γ_path (path of least
-  resistance), Pouillet's G = 2 marked, and the G(γ) curve of every deterministic family in the
-  selected jobs (for sawtooth patterns γ = cot θ): the paper's tortuosity estimate of G is that
-  curve read at the sample's γ; the figure shows whether random samples fall on it;
+  resistance), Pouillet's G = 2 marked, and the G(γ_path) curve of every deterministic family in
+  the selected jobs (a meandering sawtooth has γ_path = cot θ; patterns whose path is straight,
+  γ_path = ∞, are left out): the paper's tortuosity estimate of G is that curve read at the
+  sample's γ_path; the figure shows whether random samples fall on it;
 * ``sample.csv``: one row per group (family, model, radius law, φ) with n, mean, 95 % interval
   of G, γ_path and τ.
 """
@@ -44,6 +45,14 @@ def _model(row: dict[str, Any]) -> str:
     return str(p.get("solver.model", p.get("model", "fem" if row.get("dofs") is None else "")))
 
 
+def _float(v) -> float | None:
+    """A stored number (±inf may come back as the strings "inf"/"-inf")."""
+    try:
+        return None if v is None else float(v)
+    except (TypeError, ValueError):
+        return None
+
+
 def _mean_ci(values: list[float]) -> tuple[float, float | None]:
     n = len(values)
     m = sum(values) / n
@@ -76,8 +85,8 @@ def sample_report(store: Store, jobs: Iterable[str], out_dir: str | Path,
     for (fam, job, law, phi), grp in sorted(groups.items(), key=lambda kv: kv[0][1:]):
         rec = {"family": fam, "job": job, "radii": law, "phi": phi, "n": len(grp)}
         for key in ("gauge_factor", "gamma_path", "tortuosity"):
-            vals = [float(g[key]) for g in grp if g.get(key) is not None
-                    and math.isfinite(float(g[key]))]
+            vals = [_float(g[key]) for g in grp if _float(g.get(key)) is not None
+                    and math.isfinite(_float(g[key]))]
             if vals:
                 m, half = _mean_ci(vals)
                 rec[f"{key}_mean"], rec[f"{key}_ci95"] = m, half
@@ -111,22 +120,24 @@ def sample_report(store: Store, jobs: Iterable[str], out_dir: str | Path,
         cmap = plt.get_cmap("viridis")
         for i, phi in enumerate(phis):
             sel = [r for r in rand if float(r["params"].get("phi", math.nan)) == phi
-                   and r.get("gamma_path") is not None and math.isfinite(r["gamma_path"])]
-            ax.scatter([r["gamma_path"] for r in sel], [r["gauge_factor"] for r in sel], s=10,
+                   and _float(r.get("gamma_path")) is not None
+                   and math.isfinite(_float(r["gamma_path"]))]
+            ax.scatter([_float(r["gamma_path"]) for r in sel], [r["gauge_factor"] for r in sel], s=10,
                        color=cmap(i / max(len(phis) - 1, 1)), label=f"random φ = {phi:g}")
     by_job: dict[tuple, list[dict]] = {}
     for r in det:
-        g = r.get("gamma")
-        if g is None or not math.isfinite(g):
+        g = _float(r.get("gamma_path"))
+        if g is None or not math.isfinite(g):  # straight paths (γ = ∞) have no place here
             continue
+        r["gamma_path"] = g
         by_job.setdefault((r["job"], r["family"]), []).append(r)
     for (job, fam), pts in by_job.items():
-        pts.sort(key=lambda r: r["gamma"])
-        ax.plot([r["gamma"] for r in pts], [r["gauge_factor"] for r in pts], "-s", ms=3,
-                label=f"{fam} G(γ) ({job}): the tortuosity estimate")
+        pts.sort(key=lambda r: r["gamma_path"])
+        ax.plot([r["gamma_path"] for r in pts], [r["gauge_factor"] for r in pts], "-s", ms=3,
+                label=f"{fam} G(γ_path) ({job}): the tortuosity estimate")
     ax.axhline(2.0, color="k", ls="--", lw=0.8, label="Pouillet, G = 2")
     ax.set_xscale("log")
-    ax.set_xlabel("γ_path (random samples) or the family's γ")
+    ax.set_xlabel("γ_path = Σ|Δx| / Σ|Δ⊥| along the path of least resistance")
     ax.set_ylabel("gauge factor G")
     ax.legend(fontsize=7)
     files.append(save(fig, out / "sample-G-gamma.png"))
