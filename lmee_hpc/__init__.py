@@ -2,7 +2,8 @@
 
 Layers (each a subpackage): ``spec`` (typed inputs), ``geometry`` (droplet centres, graphs, γ),
 ``mesh`` (gmsh → DOLFINx), ``physics`` (mechanics, electrostatics, load stepping), ``pipeline``
-(one run), ``store`` (SQL + HDF5, queue), ``worker``, ``report``, ``cli``.
+(one run), ``network`` (sample-scale resistor networks, no DOLFINx), ``store`` (SQL + HDF5,
+queue), ``worker``, ``report``, ``cli``.
 """
 
 __version__ = "0.1.0"

@@ -113,3 +113,19 @@ def test_every_rank_gets_the_same_network_result(comm):
     r = run_scene(spec, comm)
     values = comm.allgather((r.omega0_dimless, r.dR_at_lambda_max, r.ranks))
     assert all(v == values[0] for v in values) and values[0][2] == comm.size
+
+
+def test_a_network_run_imports_no_finite_element_stack():
+    import subprocess
+    import sys
+    code = ("import sys\n"
+            "from lmee_hpc.spec.job import RunSpec\n"
+            "from lmee_hpc.pipeline import run_scene\n"
+            "s = RunSpec.model_validate({'geometry': {'family': 'random', 'placement': 'boolean',"
+            " 'Lx': 10, 'Ly': 10, 'Lz': 10, 'phi': 0.4}, 'solver': {'model': 'network'}})\n"
+            "run_scene(s, None)\n"
+            "print(sorted({m.split('.')[0] for m in sys.modules} & "
+            "{'dolfinx', 'petsc4py', 'ufl', 'basix', 'gmsh', 'h5py'}))\n")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.strip() == "[]"
