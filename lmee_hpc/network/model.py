@@ -41,12 +41,7 @@ from .graph import (Network, boolean_placement, build_network, coverage, path_of
 from .kirchhoff import Solution, solve
 from .law import AffineLaw, LinkLaw, TableLaw, contact_proxy, eshelby_gauge, link_states
 
-__all__ = ["affine_centres", "network_of_spec", "run_network", "solve_curve"]
-
-
-def affine_centres(centres: np.ndarray, lam: float) -> np.ndarray:
-    """Centres carried by F = diag(λ, λ^−1/2, λ^−1/2) (x = 0 fixed)."""
-    return np.asarray(centres, float) * np.array([lam, lam ** -0.5, lam ** -0.5])
+__all__ = ["network_of_spec", "resolve_law", "run_network", "solve_curve"]
 
 
 def network_of_spec(geometry) -> tuple[Network, dict, object]:
