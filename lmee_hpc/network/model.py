@@ -257,14 +257,17 @@ def _error_estimate(net, law, lams, sols, rho, gamma_s):
         dR_e = esh[0].omega / sols[0].omega - 1.0
         return abs(dR - dR_e), "affine_vs_eshelby", {
             "quantity": "dR_at_lambda_max", "affine": dR, "eshelby": dR_e,
-            "note": "spread of two idealised laws; no calibration to propagate"}
+            "covers": "the spread of two idealised link laws (no calibration to propagate); "
+                      "not the model error of affine centres (docs/network.md, validation)"}
     e = law.relative_error(lam)
     w = np.concatenate([sols[-1].link_share, sols[-1].contact_share])
     indep = e["rms"] * math.sqrt(float(np.sum(w * w)))
     return (1.0 + dR) * e["rms"], "law_fit_propagation", {
         "quantity": "dR_at_lambda_max", "law_rms": e["rms"], "law_max": e["max"],
         "correlated": (1.0 + dR) * e["rms"], "worst": (1.0 + dR) * e["max"],
-        "independent": (1.0 + dR) * indep, "law_id": law.law_id}
+        "independent": (1.0 + dR) * indep, "law_id": law.law_id,
+        "covers": "the link law's fit to its calibration runs only; not the model error of "
+                  "affine centres and isolated-pair calibration (docs/network.md, validation)"}
 
 
 def _options(spec, law, method):
