@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Install (scripts/setup.sh --test: as root, or as a user with sudo for apt-get), start the test
-# services, run the whole test suite: serially, then the MPI-marked physics and network tests again on 2
-# ranks.
+# services, run the whole test suite: serially, then the MPI-marked physics and network tests
+# again on 2 ranks.
 #
 #   bash scripts/test.sh                 # everything
 #   bash scripts/test.sh tests/physics   # extra arguments go to the serial pytest call

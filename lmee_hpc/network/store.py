@@ -1,7 +1,7 @@
 """Link laws in the database (table ``link_laws``, :class:`lmee_hpc.store.models.LinkLawRecord`).
 
 A law is stored once under its content hash; a spec names it in ``solver.link_law``. The table
-is created on first use in a database that predates it.
+comes with revision 0003 of the database (``lmee db upgrade``).
 """
 
 from __future__ import annotations
@@ -17,18 +17,12 @@ from .law import LinkLaw, law_from_dict
 __all__ = ["list_laws", "load_law", "save_law"]
 
 
-def _table(store) -> None:
-    from ..store.models import LinkLawRecord
-    LinkLawRecord.__table__.create(store.engine, checkfirst=True)
-
-
 def save_law(store, law: LinkLaw, job_id) -> str:
     """Store ``law`` (idempotent: the same content is one row) with its calibration job id(s)
     (``job_id``: one id or a list; the first is the indexed column). Returns the law's id."""
     if isinstance(job_id, (list, tuple)):
         job_id = job_id[0] if job_id else None
     from ..store.models import LinkLawRecord
-    _table(store)
     d = law.to_dict()
     cal = d.get("errors", {}).get("calibration", {})
     held = d.get("errors", {}).get("held_back", {})
@@ -51,7 +45,6 @@ def load_law(law_id: str, url: str | None = None, store=None) -> LinkLaw | None:
     own = store is None
     store = store or open_store(url, create=False)
     try:
-        _table(store)
         with store.read() as s:
             row = s.get(LinkLawRecord, law_id)
             return None if row is None else law_from_dict(row.law)
@@ -63,7 +56,6 @@ def load_law(law_id: str, url: str | None = None, store=None) -> LinkLaw | None:
 def list_laws(store) -> list[dict[str, Any]]:
     """One dict per stored law (newest first), without the law's arrays."""
     from ..store.models import LinkLawRecord
-    _table(store)
     with store.read() as s:
         rows = s.scalars(select(LinkLawRecord).order_by(LinkLawRecord.created_at.desc())).all()
         return [{"law_id": r.law_id, "kind": r.kind, "job_id": r.job_id,

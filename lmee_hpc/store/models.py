@@ -160,8 +160,7 @@ class CurvePoint(Base):
 class LinkLawRecord(Base):
     """A link law of the network model (:mod:`lmee_hpc.network.law`), fitted from the results
     of a calibration job (``lmee network fit``). ``law_id`` is the content hash of ``law``, the
-    name a spec gives in ``solver.link_law``. Added after schema version 2 without a version
-    bump: an older database gets this table on the first fit (``checkfirst``)."""
+    name a spec gives in ``solver.link_law``. Added by revision 0003."""
 
     __tablename__ = "link_laws"
     law_id: Mapped[str] = mapped_column(String(40), primary_key=True)
