@@ -156,17 +156,50 @@ class CustomGeometry(_Geometry):
         return self
 
 
+class PairGeometry(_Geometry):
+    """Two linked droplets at angle θ in a box, with terminals at their mid-planes: one link of
+    the network model (lmee_hpc.geometry.pair); its Ω is that link's resistance."""
+
+    family: Literal["pair"] = "pair"
+    k: Spacing = 1.7
+    theta: AngleDeg = Field(0.0, ge=0, le=90)
+    ratio: float = Field(1.0, ge=0.3, le=1.0, description="radius of droplet 1 / radius of "
+                                                          "droplet 0 (R)")
+    gap: float = Field(3.0, ge=0.5, le=50, description="elastomer between the liquid metal "
+                                                       "and each grip along x, in R")
+
+    @field_validator("k")
+    @classmethod
+    def _k(cls, v):
+        if not 1.0 <= v < 2.0:
+            raise ValueError(f"k = {v}: the pair scene needs 1 ≤ k < 2 (its mid-plane "
+                             "terminals must not reach into the other droplet)")
+        return v
+
+
+class ContactGeometry(_Geometry):
+    """One droplet cut by the electrode face x = 0, centre at x = h, with a terminal at its
+    mid-plane x = h: one electrode contact of the network model (lmee_hpc.geometry.pair)."""
+
+    family: Literal["contact"] = "contact"
+    h: float = Field(0.5, ge=0.1, lt=0.95, description="distance of the droplet centre from "
+                                                       "the face x = 0, in R (at h = 0 the "
+                                                       "terminal would touch the face)")
+    gap: float = Field(3.0, ge=0.5, le=50, description="elastomer between the droplet and the "
+                                                       "grip x = L, in R")
+
+
 #: Deterministic families. The job layer extends this union (random clusters).
 DETERMINISTIC_GEOMETRIES = (CylinderGeometry, LinearGeometry, SawtoothGeometry, HorseshoeGeometry,
                             RectangularGeometry, DiamondGeometry, TetrahedralGeometry,
-                            PentahedralGeometry, CustomGeometry)
+                            PentahedralGeometry, CustomGeometry, PairGeometry, ContactGeometry)
 
 from .random import RandomGeometry  # noqa: E402  (subclasses _Geometry above)
 
 Geometry = Annotated[
     Union[CylinderGeometry, LinearGeometry, SawtoothGeometry, HorseshoeGeometry,
           RectangularGeometry, DiamondGeometry, TetrahedralGeometry, PentahedralGeometry,
-          CustomGeometry, RandomGeometry],
+          CustomGeometry, PairGeometry, ContactGeometry, RandomGeometry],
     Field(discriminator="family"),
 ]
 
@@ -239,6 +272,27 @@ class SolverOptions(Strict):
                                                                "hyperelastic forms")
     timeout_s: float | None = Field(14400.0, gt=0, description="wall-time budget of one run, s "
                                     "(the run fails TIMEOUT rather than hang; null: no limit)")
+    model: Literal["fem", "network"] = Field(
+        "fem", description="'fem': finite elements (mechanics + electrostatics); 'network': "
+                           "droplets as nodes and necks as resistors with a link law, centres "
+                           "carried affinely by the stretch, Kirchhoff's laws at every load step "
+                           "(lmee_hpc.network; the mesh and mechanics options are not used)")
+    link_law: str = Field(
+        "affine", pattern=r"^(affine|law-[0-9a-f]{16})$",
+        description="link law of the network model: 'affine' (thin wires carried by the "
+                    "stretch) or the id of a law fitted by `lmee network fit`")
+
+    @model_serializer(mode="wrap")
+    def _omit_fem_defaults(self, handler):
+        # Left out at their defaults, so the canonical JSON and the id of every finite-element
+        # run is what it was before the network model existed.
+        d = handler(self)
+        if isinstance(d, dict):
+            if d.get("model") == "fem":
+                d.pop("model")
+            if d.get("link_law") == "affine":
+                d.pop("link_law")
+        return d
 
 
 class Outputs(Strict):
@@ -274,3 +328,19 @@ class SceneSpec(Strict):
     mesh: MeshOptions = MeshOptions()
     solver: SolverOptions = SolverOptions()
     outputs: Outputs = Outputs()
+
+    @model_validator(mode="after")
+    def _model_fits_scene(self):
+        net = self.solver.model == "network"
+        if getattr(self.geometry, "placement", "sequential") == "boolean" and not net:
+            raise ValueError("geometry.placement: 'boolean' has no near-tangent rule and cannot "
+                             "be meshed; use it with solver.model: network")
+        if net and self.geometry.family == "cylinder":
+            raise ValueError("solver.model: the network model needs droplets; the cylinder "
+                             "family has none (its answer is Pouillet's λ² − 1)")
+        if net and self.outputs.error_estimate != "none":
+            raise ValueError("outputs.error_estimate: a mesh estimate; the network model "
+                             "carries its own (error_method), drop this option")
+        if self.solver.link_law != "affine" and not net:
+            raise ValueError("solver.link_law: only used by solver.model: network")
+        return self
