@@ -19,7 +19,7 @@ from __future__ import annotations
 
 def get_app():
     """The Typer application with every command registered."""
-    from . import commands, db, inspect, report  # noqa: F401 - registers the commands
+    from . import commands, db, inspect, optimize, report  # noqa: F401 - registers the commands
     from . import slurm  # noqa: F401 - lmee slurm
     from .app import app
 

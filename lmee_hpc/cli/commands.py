@@ -229,28 +229,37 @@ def retry(run_ids: Annotated[list[str] | None, typer.Argument(
 
 @app.command()
 @handle_errors
-def schema(out: Annotated[Path, typer.Option("--out", "-o", help="file to write")]
+def schema(out: Annotated[Path, typer.Option("--out", "-o", help="job schema file to write; the "
+                                             "optimisation schema goes beside it")]
            = Path("schemas/jobspec.schema.json"),
-           check: Annotated[bool, typer.Option("--check", help="exit 1 if the file is not "
+           check: Annotated[bool, typer.Option("--check", help="exit 1 if a file is not "
                                                "current; write nothing")] = False,
-           stdout: Annotated[bool, typer.Option("--stdout", help="print instead")] = False
+           stdout: Annotated[bool, typer.Option("--stdout", help="print the job schema instead")]
+           = False
            ) -> None:
-    """Write the JSON Schema of job specs (default schemas/jobspec.schema.json)."""
+    """Write the JSON Schemas of job specs (default schemas/jobspec.schema.json) and, beside
+    it, of optimisation specs (optimize.schema.json)."""
+    from ..optimize.spec import optimize_schema
     from ..spec.job import job_schema
 
-    text = json.dumps(job_schema(), indent=2, sort_keys=True, ensure_ascii=False) + "\n"
+    def text(schema):
+        return json.dumps(schema, indent=2, sort_keys=True, ensure_ascii=False) + "\n"
+
+    files = {out: text(job_schema()), out.parent / "optimize.schema.json": text(optimize_schema())}
     if stdout:
-        sys.stdout.write(text)
+        sys.stdout.write(files[out])
         return
     if check:
-        current = out.read_text(encoding="utf-8") if out.exists() else ""
-        if current != text:
-            fail(f"{out} is not current: run `lmee schema`", EXIT_FAILED)
-        typer.echo(f"{out} is current")
+        for path, body in files.items():
+            current = path.read_text(encoding="utf-8") if path.exists() else ""
+            if current != body:
+                fail(f"{path} is not current: run `lmee schema`", EXIT_FAILED)
+            typer.echo(f"{path} is current")
         return
     out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(text, encoding="utf-8")
-    typer.echo(f"wrote {out}")
+    for path, body in files.items():
+        path.write_text(body, encoding="utf-8")
+        typer.echo(f"wrote {path}")
 
 
 _ = (EXIT_OK, print_json)

@@ -73,3 +73,14 @@ def accuracy(job: JobOpt = None, out: OutOpt = Path("report"), family: FamilyOpt
         typer.echo(f"wrote {f}")
     if not files:
         typer.echo("no finished convergence study (a job with 'convergence' levels)", err=True)
+
+
+@report_app.command("optimize")
+@handle_errors
+def optimize(job: JobOpt = None, out: OutOpt = Path("report"), family: FamilyOpt = None,
+             db: DbOpt = None) -> None:
+    """Optimisations (lmee optimize): objective against evaluation and the path through
+    parameter space, with a CSV of every candidate."""
+    from ..report.optimize import optimize_report
+
+    _plot(optimize_report, job, out, family, db)

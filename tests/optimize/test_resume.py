@@ -1,0 +1,96 @@
+"""Killing ``lmee optimize`` with SIGKILL mid-way and starting it again loses no run and
+repeats none (real subprocesses, the stand-in pipeline)."""
+
+from __future__ import annotations
+
+import collections
+import os
+import signal
+import subprocess
+from pathlib import Path
+
+import pytest
+import yaml
+from sqlalchemy import func, select
+
+from lmee_hpc.optimize.history import load
+from lmee_hpc.optimize.spec import load_optimize
+from lmee_hpc.store import open_store
+from lmee_hpc.store.models import Result
+
+from svc import LMEE, env, wait_for
+
+pytestmark = pytest.mark.serial
+HERE = Path(__file__).resolve().parent
+BUDGET = 10
+
+
+def _spec(tmp_path) -> Path:
+    p = tmp_path / "opt.yaml"
+    p.write_text(yaml.safe_dump({
+        "name": "kill", "geometry": {"family": "sawtooth", "k": 1.6, "n": 2},
+        "loading": {"lambda_max": 1.1, "steps": 1}, "mesh": {"h": 0.6},
+        "free": {"theta": {"low": 20, "high": 70}, "k": {"low": 1.4, "high": 1.9}},
+        # A tolerance no candidate meets: the budget ends the optimisation.
+        "objective": {"kind": "gauge_factor", "target": 0.5, "tolerance": 0.01},
+        "budget": {"evaluations": BUDGET}, "optimizer": {"batch": 2}}))
+    return p
+
+
+def _start(spec: Path, db: str, results: Path, mark: Path) -> subprocess.Popen:
+    e = env(LMEE_STANDIN_SLEEP=0.4, LMEE_STANDIN_MARK=mark)
+    e["PYTHONPATH"] = os.pathsep.join([str(HERE), e["PYTHONPATH"]])
+    return subprocess.Popen([str(LMEE), "optimize", str(spec), "--db", db, "--results",
+                             str(results), "--pipeline", "standin_opt:run_scene", "--lease", "1",
+                             "--poll", "0.1"], env=e, stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
+
+
+def test_sigkill_and_restart_lose_nothing_and_repeat_nothing(db_url, tmp_path):
+    spec = _spec(tmp_path)
+    sp = load_optimize(spec)
+    mark = tmp_path / "mark"
+    mark.mkdir()
+    results = tmp_path / "results"
+    st = open_store(db_url, results)
+
+    def state():
+        h = load(st, sp)
+        return h, sum(c.state == "DONE" for c in h.candidates)
+
+    a = _start(spec, db_url, results, mark)
+    calls_file = mark / "calls.txt"
+
+    def executing():  # some candidates done, and the pipeline is inside the next one
+        h, done = state()
+        n_calls = len(calls_file.read_text().splitlines()) if calls_file.exists() else 0
+        return done >= 3 and any(c.state == "RUNNING" for c in h.candidates) \
+            and n_calls == done + 1
+
+    # Kill while a run is executing, after some candidates are done (mid-way).
+    wait_for(executing, 60, 0.02)
+    a.send_signal(signal.SIGKILL)
+    a.wait(timeout=10)
+    before, done_before = state()
+    assert 3 <= done_before < BUDGET and before.pending()
+
+    b = _start(spec, db_url, results, mark)
+    out, err = b.communicate(timeout=120)
+    assert b.returncode == 1, err[-3000:]  # budget used, target (0.5) not reached
+    assert "stopped: evaluation budget used" in out
+
+    after, _ = state()
+    ids = [c.run_id for c in after.candidates]
+    # Nothing lost: every candidate known before the kill is still there, in the same place.
+    assert ids[:len(before.candidates)] == [c.run_id for c in before.candidates]
+    # Nothing repeated: the budget's worth of distinct candidates, each with one result.
+    assert len(ids) == len(set(ids)) == BUDGET
+    assert {c.state for c in after.candidates} == {"DONE"}
+    with st.read() as s:
+        assert s.scalar(select(func.count()).select_from(Result)) == BUDGET
+    # Each scene was executed once, except the attempt the kill interrupted (run again once).
+    calls = collections.Counter(line.split()[0] for line in
+                                calls_file.read_text().splitlines())
+    assert len(calls) == BUDGET
+    assert sorted(calls.values()) == [1] * (BUDGET - 1) + [2]
+    st.dispose()
