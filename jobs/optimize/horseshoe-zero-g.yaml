@@ -1,12 +1,15 @@
 # Horseshoe parameters that minimise |G| (docs/optimize.md, "Studies").
-#   lmee optimize jobs/optimize/horseshoe-zero-g.yaml --batch 2
+#   lmee optimize jobs/optimize/horseshoe-zero-g.yaml
+# Screening on h = 0.4 R without an error estimate (there the two-level estimate is refused:
+# the h = 0.8 R mesh is no coarser, neck refinement sets both), then the best screened points
+# on h = 0.3 R with the two-level estimate (h = 0.6 R), so the answer carries its error.
 name: opt-horseshoe-zero-g
 description: >
   One-period horseshoe meander: the spacings k1, k2 and angles θ1, θ2 with the smallest |G|
   (a strain-insensitive conductor). Rounded necks (ρ = 0.15 R), a_min = 0.3 R.
 geometry: {family: horseshoe, k1: 1.7, k2: 1.7, theta1: 90, theta2: 20, periods: 1, a_min: 0.3}
 loading: {lambda_max: 1.1, steps: 1}
-mesh: {h: 0.4, neck_fillet: 0.15}
+mesh: {h: 0.3, neck_fillet: 0.15}
 outputs: {error_estimate: two_level}
 free:
   k1: {low: 1.5, high: 1.9}
@@ -15,5 +18,9 @@ free:
   theta2: {low: 0, high: 85}
 objective: {kind: min_abs_gauge_factor, tolerance: 0.05}
 constraints: {adjusted_pairs: forbid}
-budget: {evaluations: 40, wall_time_s: 7200}
-optimizer: {seed: 0, batch: 2}
+screen:
+  overrides: {mesh: {h: 0.4}, outputs: {error_estimate: none}}
+  evaluations: 24
+  confirm: 2
+budget: {evaluations: 3, wall_time_s: 9000}
+optimizer: {seed: 0, batch: 1}

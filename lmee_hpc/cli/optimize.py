@@ -55,12 +55,13 @@ def optimize(spec: OptSpecArg, db: DbOpt = None, results: ResultsOpt = None,
         store = open_store(db, results, create=False)
         try:
             hist = load(store, opt)
+            screen = load(store, opt.screening_spec()) if opt.screen else None
         finally:
             store.dispose()
-        if not hist.exists:
+        if not hist.exists and not (screen and screen.exists):
             fail(f"optimisation {opt.name} has not started in {store.masked_url()} "
                  f"(run lmee optimize {spec})", 4)
-        _report(hist, answer(hist), None, format)
+        _report(hist, answer(hist), None, format, screen)
         return
 
     from .commands import _setup_logging
@@ -96,7 +97,7 @@ def optimize(spec: OptSpecArg, db: DbOpt = None, results: ResultsOpt = None,
         typer.echo(f"{len(out.infeasible)} proposal(s) refused by the geometry check, e.g. "
                    f"{_values(out.infeasible[0].values)}: {out.infeasible[0].reason}", err=True)
     _report(out.history, out.answer, (out.reason, time.time() - t0, out.queued, out.reused),
-            format)
+            format, out.screen.history if out.screen else None)
     if out.reason == "terminated":
         raise typer.Exit(EXIT_TERMINATED)
     if not out.answer.reached:
@@ -107,13 +108,19 @@ def _values(v: dict) -> str:
     return " ".join(f"{k}={x:.6g}" if isinstance(x, float) else f"{k}={x}" for k, x in v.items())
 
 
+def _values_doc(d: dict) -> str:
+    return "; ".join(f"{sec}.{k}={v}" for sec, f in d.items() for k, v in f.items())
+
+
 def _pm(c) -> str:
     if c.quantity is None:
         return "-"
     return f"{c.quantity:.5g} ± {c.error:.2g}" if c.error is not None else f"{c.quantity:.5g}"
 
 
-def _report(hist, ans, ended, format: str) -> None:
+def _report(hist, ans, ended, format: str, screen=None) -> None:
+    from ..optimize.history import answer
+
     spec = hist.spec
     obj = spec.objective
     qname = "G" if obj.kind != "dR" else f"ΔΩ/Ω0(λ={obj.lam:g})"
@@ -131,6 +138,8 @@ def _report(hist, ans, ended, format: str) -> None:
     if ended is not None:
         summary.update(stopped=ended[0], this_call_wall_time_s=ended[1], queued=ended[2],
                        reused=ended[3])
+    if screen is not None:
+        summary["screen"] = _summary(screen, answer(screen))
     if format == "json":
         print_json({"summary": summary, "candidates": rows})
         return
@@ -140,14 +149,20 @@ def _report(hist, ans, ended, format: str) -> None:
     if format != "table":
         return
     typer.echo("")
-    typer.echo(f"optimisation {spec.name} ({hist.job_id[:16]}): {qname} → "
-               f"{'min |G|' if obj.kind == 'min_abs_gauge_factor' else f'{obj.target:g}'}"
-               f" ± {obj.tolerance:g}")
+    goal = (f"smallest |G| (target |G| ≤ {obj.tolerance:g})"
+            if obj.kind == "min_abs_gauge_factor" else f"{qname} = {obj.target:g} ± {obj.tolerance:g}")
+    typer.echo(f"optimisation {spec.name} ({hist.job_id[:16]}): {goal}")
     typer.echo(f"  {summary['evaluations']} evaluation(s) in {summary['batches']} batch(es) "
                f"({summary['done']} done, {summary['failed']} failed, {summary['pending']} "
                f"pending) of a budget of {spec.budget.evaluations}; wall time "
                f"{summary['elapsed_s']:.0f} s since the first candidate, "
                f"{summary['run_wall_time_s']:.0f} s of run wall time")
+    if screen is not None:
+        s = summary["screen"]
+        typer.echo(f"  screening ({screen.spec.name}, overrides "
+                   f"{_values_doc(hist.spec.screen.overrides)}): {s['evaluations']} run(s), "
+                   f"{s['run_wall_time_s']:.0f} s of run wall time; its best "
+                   f"{hist.spec.screen.confirm} point(s) started this stage")
     if ended is not None:
         typer.echo(f"  stopped: {_REASONS.get(ended[0], ended[0])}; this call queued "
                    f"{ended[2]} run(s), reused {ended[3]}, took {ended[1]:.0f} s")

@@ -7,6 +7,9 @@ and rebuilds the optimiser from it:
    parameters) are the first points of a scrambled Sobol sequence (``scipy.stats.qmc``, seeded
    with ``optimizer.seed``) over the bounds. A start point already among the candidates is
    not proposed again, so a restart continues the design where it stopped.
+   With a ``screen`` stage, the screening optimisation (its own job, the scene with the
+   screen's overrides) runs first, and its best ``screen.confirm`` points replace the Sobol
+   design.
 2. **Model-based proposals.** Then Optuna's TPE sampler (multivariate, seeded) proposes. Its
    study is built afresh every round from the finished candidates (objective |q − target|), the
    pending ones (RUNNING trials: the constant-liar rule keeps a batch from piling onto one
@@ -58,6 +61,7 @@ class Outcome:
     queued: int = 0                    # runs this call queued
     reused: int = 0                    # candidates that were already runs in the database
     infeasible: list[cand.Checked] = field(default_factory=list)
+    screen: "Outcome | None" = None    # the screening stage, if the spec has one
 
 
 def stop_reason(spec: OptimizeSpec, hist: History, ans: Answer,
@@ -89,6 +93,21 @@ def optimize(store: Store, spec: OptimizeSpec, *, batch: int | None = None,
         on_batch: called as on_batch(batch_number, queued_checks, infeasible_checks).
     """
     batch = batch or spec.optimizer.batch
+    screened: list[dict[str, float]] | None = None
+    if spec.screen is not None:
+        first = optimize(store, spec.screening_spec(), batch=batch, work=work, source=source,
+                         poll_s=poll_s, on_batch=on_batch)
+        if first.reason == "terminated":
+            return first
+        screened = best_points(first.history, spec.screen.confirm)
+    else:
+        first = None
+    out = _run(store, spec, batch, work, source, poll_s, on_batch, screened)
+    out.screen = first
+    return out
+
+
+def _run(store, spec, batch, work, source, poll_s, on_batch, screened) -> Outcome:
     jid = ensure_job(store, spec, source)
     infeasible: list[cand.Checked] = []
     queued = reused = 0
@@ -108,7 +127,7 @@ def optimize(store: Store, spec: OptimizeSpec, *, batch: int | None = None,
         if reason is not None:
             return Outcome(hist, ans, reason, queued, reused, infeasible)
         left = spec.budget.evaluations - len(hist.evaluated())
-        picks, refused = propose(spec, hist, min(batch, left), infeasible)
+        picks, refused = propose(spec, hist, min(batch, left), infeasible, screened)
         infeasible += refused
         if not picks:
             return Outcome(hist, ans, "no-proposal", queued, reused, infeasible)
@@ -151,10 +170,18 @@ def start_design(spec: OptimizeSpec) -> list[dict[str, float]]:
     return out
 
 
-def propose(spec: OptimizeSpec, hist: History, n: int, known_bad: list[cand.Checked]
+def best_points(hist: History, n: int) -> list[dict[str, float]]:
+    """The free-parameter values of the ``n`` best scored candidates (ties: proposal order)."""
+    ranked = sorted(hist.scored(), key=lambda c: (c.objective, c.position))
+    return [dict(c.values) for c in ranked[:n]]
+
+
+def propose(spec: OptimizeSpec, hist: History, n: int, known_bad: list[cand.Checked],
+            start: list[dict[str, float]] | None = None
             ) -> tuple[list[cand.Checked], list[cand.Checked]]:
     """Up to ``n`` new feasible candidates, and the infeasible proposals met on the way.
 
+    ``start`` replaces the Sobol start design (the best points of a screening stage).
     Deterministic: the same history and the same ``known_bad`` give the same proposals.
     """
     seen = {_key(c.values) for c in hist.candidates} | {_key(c.values) for c in known_bad}
@@ -173,7 +200,7 @@ def propose(spec: OptimizeSpec, hist: History, n: int, known_bad: list[cand.Chec
         picks.append(ch)
         return True
 
-    for vals in start_design(spec):
+    for vals in (start_design(spec) if start is None else start):
         if len(picks) >= n:
             return picks, refused
         if _key(vals) not in seen:

@@ -12,7 +12,9 @@ are not free) plus:
 * ``constraints``: which candidate geometries count as valid (checked by the geometry code
   before anything is queued);
 * ``budget``: evaluations (runs) and wall time;
-* ``optimizer``: the sampler's seed, the size of the space-filling start, the batch size.
+* ``optimizer``: the sampler's seed, the size of the space-filling start, the batch size;
+* ``screen`` (optional): a cheaper model (scene overrides) that screens candidates first; the
+  best screened points start the optimisation on the spec's own scene.
 
 The optimisation's identity (:meth:`OptimizeSpec.optimization_id`) is the hash of everything but
 ``description``, ``budget`` and ``optimizer.batch``: raising the budget or changing the batch
@@ -119,6 +121,32 @@ class OptimizerOptions(Strict):
                                     "stable run ids)")
 
 
+class Screen(Strict):
+    """A cheaper model that screens candidates first; the spec's own scene confirms the best.
+
+    The screening stage is an optimisation of its own (name ``<name>.screen``, its own job) on
+    the scene with ``overrides`` applied: a coarser mesh today (``mesh: {h: 0.8}``), a network
+    model where the scene offers one (``solver: {model: network}``). When its ``evaluations``
+    are used (or it reaches the target), the best ``confirm`` screened points start the main
+    optimisation in place of the Sobol design, and the main stage goes on with its own budget.
+    """
+
+    overrides: dict[str, dict[str, Any]] = Field(
+        ..., min_length=1, description="scene sections and the fields to change for screening, "
+                                       "e.g. {mesh: {h: 0.8}} or {solver: {model: network}}")
+    evaluations: int = Field(40, ge=1, le=100000, description="screening runs, at most")
+    confirm: int = Field(3, ge=1, le=1000, description="best screened points run with the "
+                                                       "spec's own scene first")
+
+    @model_validator(mode="after")
+    def _sections(self):
+        for k in self.overrides:
+            if k not in _SCENE_SECTIONS:
+                raise ValueError(f"overrides.{k}: not a scene section (one of "
+                                 f"{', '.join(_SCENE_SECTIONS)})")
+        return self
+
+
 class OptimizeSpec(Strict):
     """An optimisation: scene template, free parameters, objective, constraints, budget."""
 
@@ -137,6 +165,7 @@ class OptimizeSpec(Strict):
     constraints: Constraints = Constraints()
     budget: Budget = Budget()
     optimizer: OptimizerOptions = OptimizerOptions()
+    screen: Screen | None = Field(None, description="optional cheaper screening stage")
     max_attempts: int = Field(3, ge=1, le=100, description="starts of a candidate run before a "
                                                            "lost lease makes it FAILED")
 
@@ -170,6 +199,25 @@ class OptimizeSpec(Strict):
 
     # ---------------------------------------------------------------------------------------
 
+    def screening_spec(self) -> "OptimizeSpec":
+        """The screening stage as an optimisation of its own (``screen`` must be set).
+
+        Raises:
+            SpecInvalid: the overrides make an invalid scene (naming ``screen.overrides``).
+        """
+        doc = self.model_dump(mode="json")
+        for section, fields in self.screen.overrides.items():
+            doc[section] = {**doc[section], **fields}
+        doc.pop("screen")
+        doc["name"] = (self.name[:92] + ".screen")
+        doc["budget"] = {"evaluations": self.screen.evaluations,
+                         "wall_time_s": self.budget.wall_time_s}
+        try:
+            return optimize_from_data(doc, "screen")
+        except SpecInvalid as exc:
+            raise SpecInvalid("\n".join(f"screen.overrides: {line}"
+                                         for line in exc.message.splitlines())) from None
+
     def paths(self) -> dict[str, tuple[str, str]]:
         """Free parameter key → (section, field)."""
         return {k: resolve_parameter(type(self.geometry), k, k) for k in self.free}
@@ -194,6 +242,8 @@ class OptimizeSpec(Strict):
         for k in ("description", "budget"):
             doc.pop(k, None)
         doc["optimizer"].pop("batch", None)
+        if doc.get("screen") is None:  # no screening stage: the id it had before the option
+            doc.pop("screen", None)
         return hashlib.sha256(("lmee-optimize:" + canonical_json(doc)).encode()).hexdigest()
 
 
@@ -226,9 +276,12 @@ def optimize_from_data(data: Any, source: str = "<spec>") -> OptimizeSpec:
         raise SpecInvalid("geometry.centres_file: not supported in an optimisation (give "
                           "centres inline)")
     try:
-        return OptimizeSpec.model_validate_json(_to_json_text(data), strict=True)
+        spec = OptimizeSpec.model_validate_json(_to_json_text(data), strict=True)
     except ValidationError as exc:
         raise SpecInvalid(format_validation_error(exc)) from None
+    if spec.screen is not None:
+        spec.screening_spec()  # its scene must be valid too, at load time
+    return spec
 
 
 def load_optimize(path: str | Path) -> OptimizeSpec:

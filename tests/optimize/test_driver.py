@@ -132,3 +132,32 @@ def test_a_point_already_solved_is_reused(store):
     assert out.history.candidates[0].values == p0
     with store.read() as s:
         assert s.scalar(select(func.count()).select_from(Run)) == 3
+
+
+def test_screening_stage_then_confirmation(store):
+    # Screen on a coarser mesh (the stand-in ignores h: the screen's optimum is the same), then
+    # the best 2 screened points start the main stage on the spec's own mesh.
+    sp = spec(budget={"evaluations": 4}, optimizer={"batch": 2},
+              screen={"overrides": {"mesh": {"h": 0.9}}, "evaluations": 10, "confirm": 2})
+    out = optimize(store, sp, work=worker(store))
+    assert out.screen is not None and len(out.screen.history.candidates) == 10
+    scr = sorted(out.screen.history.scored(), key=lambda c: c.objective)
+    main = out.history.candidates
+    assert [c.values for c in main[:2]] == [scr[0].values, scr[1].values]
+    assert len(main) == 4 and out.answer.best.objective <= scr[0].objective + 1e-12
+    with store.read() as s:
+        names = sorted(s.scalars(select(Job.name)))
+        hs = {r.scene.count('"h":0.9') for r in s.scalars(select(Run))}
+    assert names == ["opt", "opt.screen"] and hs == {0, 1}
+    # Re-running continues both stages where they are: nothing new.
+    again = optimize(store, sp, work=worker(store))
+    assert again.queued == 0 and again.screen.queued == 0
+
+
+def test_screen_overrides_are_validated_at_load():
+    from lmee_hpc.errors import SpecInvalid
+
+    with pytest.raises(SpecInvalid, match="screen.overrides: mesh.hh"):
+        spec(screen={"overrides": {"mesh": {"hh": 0.9}}})
+    with pytest.raises(SpecInvalid, match="overrides.meshes"):
+        spec(screen={"overrides": {"meshes": {"h": 0.9}}})

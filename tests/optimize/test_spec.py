@@ -66,7 +66,7 @@ def test_identity_ignores_budget_and_batch_only():
 @pytest.mark.parametrize("path", EXAMPLES, ids=[p.name for p in EXAMPLES])
 def test_example_optimisations_are_valid(path):
     s = load_optimize(path)
-    assert s.free and s.budget.evaluations >= 10
+    assert s.free and s.budget.evaluations >= 1
 
 
 def test_committed_schema_is_current():
