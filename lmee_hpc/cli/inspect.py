@@ -94,10 +94,17 @@ def query(db: DbOpt = None, job: JobOpt = None,
               "--stats", help="per parameter point (seeds pooled): percolation probability and "
                               "mean, std, sem, 95 % interval and count of each column over the "
                               "percolating runs; table: one line per quantity")] = False,
+          best: Annotated[bool, typer.Option(
+              "--best", help="optimisations (lmee optimize) among --job: the best candidate "
+                             "and those that cannot be told apart from it")] = False,
           limit: Annotated[int | None, typer.Option("--limit", min=1)] = None) -> None:
     """Results of runs, filtered in SQL by --job/--family/--state/--where."""
     from ..store import open_store
     from ..store import query as q
+
+    if best:
+        _best(db, job or [], format)
+        return
 
     if state:
         bad = [s for s in state if s.upper() not in ("QUEUED", "RUNNING", "DONE", "FAILED",
@@ -135,3 +142,34 @@ def query(db: DbOpt = None, job: JobOpt = None,
         emit(srows, None, format, base + stat_cols)
         return
     emit(rows, cols, format, q.DEFAULT_TABLE_COLUMNS)
+
+
+def _best(db, jobs, format: str) -> None:
+    """``lmee query --best``: the answer of each optimisation job, from the database alone."""
+    from ..optimize.history import answer, load
+    from ..optimize.spec import optimize_from_data
+    from ..report.optimize import optimization_jobs
+    from ..store import open_store
+
+    store = open_store(db, create=False)
+    try:
+        found = optimization_jobs(store, jobs)
+        rows = []
+        for jid, doc in found:
+            spec = optimize_from_data(doc)
+            hist = load(store, spec, jid)
+            ans = answer(hist)
+            for c, mark in ([(ans.best, "best")] if ans.best else []) + \
+                    [(c, "tied") for c in ans.tied]:
+                rows.append(dict(job=spec.name, mark=mark, run_id=c.run_id, params=c.values,
+                                 quantity=c.quantity, error=c.error, objective=c.objective,
+                                 target=spec.objective.target, tolerance=spec.objective.tolerance,
+                                 reached=ans.reached, verified=ans.verified,
+                                 evaluations=len(hist.evaluated()), error_note=c.error_note))
+    finally:
+        store.dispose()
+    if not found:
+        typer.echo("no optimisation among these jobs (lmee optimize makes them)", err=True)
+        raise typer.Exit(4)
+    emit(rows, None, format, ["job", "mark", "run_id", "params", "quantity", "error",
+                              "objective", "reached", "verified", "evaluations"])

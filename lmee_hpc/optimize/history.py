@@ -154,9 +154,14 @@ def add_candidates(store: Store, job_id: str, batch: int, plans: list, max_attem
         return len(new)
 
 
-def load(store: Store, spec: OptimizeSpec) -> History:
-    """Read the optimisation's candidates and their results."""
-    jid = job_id_of(spec)
+def load(store: Store, spec: OptimizeSpec, job_id: str | None = None) -> History:
+    """Read the optimisation's candidates and their results.
+
+    Args:
+        job_id: the job to read (default: the spec's own, :func:`job_id_of`); reports pass the
+            stored id, so that they read every optimisation the database holds.
+    """
+    jid = job_id or job_id_of(spec)
     names = spec.names()
     obj = spec.objective
     lam = obj.lam if isinstance(obj, DRTarget) else None

@@ -50,11 +50,11 @@ def optimize_report(store: Store, jobs: Iterable[str], out_dir: str | Path,
     out.mkdir(parents=True, exist_ok=True)
     fams = set(families)
     written: list[Path] = []
-    for _jid, doc in optimization_jobs(store, jobs):
+    for jid, doc in optimization_jobs(store, jobs):
         spec = optimize_from_data(doc)
         if fams and spec.geometry.family not in fams:
             continue
-        hist = load(store, spec)
+        hist = load(store, spec, jid)
         if not hist.candidates:
             continue
         ans = answer(hist)

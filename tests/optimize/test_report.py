@@ -72,3 +72,16 @@ def test_read_only_paths_stay_light():
             "print(sorted(m for m in ('dolfinx', 'petsc4py', 'optuna', 'gmsh') if m in sys.modules))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
     assert out.stdout.strip() == "[]", out.stderr
+
+
+def test_query_best_from_the_database_alone(db_url, store, finished):
+    r = lmee("query", "--best", "--job", "rep", "--db", db_url, "--format", "json")
+    assert r.returncode == 0, r.stderr
+    import json
+
+    rows = json.loads(r.stdout)
+    assert rows[0]["mark"] == "best" and rows[0]["job"] == "rep"
+    assert {"k", "theta"} == set(rows[0]["params"]) and rows[0]["error"] == pytest.approx(1e-3)
+    assert all(x["mark"] == "tied" for x in rows[1:])
+    none = lmee("query", "--best", "--db", db_url, "--job", "nothing-like-it")
+    assert none.returncode == 4
