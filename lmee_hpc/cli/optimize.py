@@ -162,7 +162,8 @@ def _report(hist, ans, ended, format: str, screen=None) -> None:
         typer.echo(f"  screening ({screen.spec.name}, overrides "
                    f"{_values_doc(hist.spec.screen.overrides)}): {s['evaluations']} run(s), "
                    f"{s['run_wall_time_s']:.0f} s of run wall time; its best "
-                   f"{hist.spec.screen.confirm} point(s) started this stage")
+                   f"{hist.spec.screen.confirm} point(s) "
+                   f"{'started' if hist.candidates else 'will start'} this stage")
     if ended is not None:
         typer.echo(f"  stopped: {_REASONS.get(ended[0], ended[0])}; this call queued "
                    f"{ended[2]} run(s), reused {ended[3]}, took {ended[1]:.0f} s")

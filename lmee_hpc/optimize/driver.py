@@ -78,8 +78,7 @@ def stop_reason(spec: OptimizeSpec, hist: History, ans: Answer,
 
 def optimize(store: Store, spec: OptimizeSpec, *, batch: int | None = None,
              work: Callable[[str], bool] | None = None, source: str | None = None,
-             poll_s: float = 2.0, on_batch: Callable[[int, list, list], None] | None = None
-             ) -> Outcome:
+             poll_s: float = 2.0) -> Outcome:
     """Run (or resume) the optimisation until it stops; see the module docstring.
 
     Args:
@@ -90,24 +89,24 @@ def optimize(store: Store, spec: OptimizeSpec, *, batch: int | None = None,
             an in-process worker until the job has none left) and returns False to stop the
             optimisation (a signal). None: only wait for other workers, polling every poll_s.
         source: the spec file's path, recorded with the job.
-        on_batch: called as on_batch(batch_number, queued_checks, infeasible_checks).
+        poll_s: wait between looks at the queue when ``work`` is None, s.
     """
     batch = batch or spec.optimizer.batch
     screened: list[dict[str, float]] | None = None
     if spec.screen is not None:
         first = optimize(store, spec.screening_spec(), batch=batch, work=work, source=source,
-                         poll_s=poll_s, on_batch=on_batch)
+                         poll_s=poll_s)
         if first.reason == "terminated":
             return first
         screened = best_points(first.history, spec.screen.confirm)
     else:
         first = None
-    out = _run(store, spec, batch, work, source, poll_s, on_batch, screened)
+    out = _run(store, spec, batch, work, source, poll_s, screened)
     out.screen = first
     return out
 
 
-def _run(store, spec, batch, work, source, poll_s, on_batch, screened) -> Outcome:
+def _run(store, spec, batch, work, source, poll_s, screened) -> Outcome:
     jid = ensure_job(store, spec, source)
     infeasible: list[cand.Checked] = []
     queued = reused = 0
@@ -137,8 +136,6 @@ def _run(store, spec, batch, work, source, poll_s, on_batch, screened) -> Outcom
         reused += len(picks) - n_new
         log.info("optimisation %s: batch %d, %d candidate(s) (%d new run(s)), %d refused by the "
                  "geometry check", spec.name, b, len(picks), n_new, len(refused))
-        if on_batch is not None:
-            on_batch(b, picks, refused)
 
 
 # --------------------------------------------------------------------------------------------

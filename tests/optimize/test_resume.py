@@ -37,12 +37,16 @@ def _spec(tmp_path) -> Path:
     return p
 
 
-def _start(spec: Path, db: str, results: Path, mark: Path) -> subprocess.Popen:
-    e = env(LMEE_STANDIN_SLEEP=0.4, LMEE_STANDIN_MARK=mark)
+def _env(mark: Path, sleep: float = 0.4) -> dict:
+    e = env(LMEE_STANDIN_SLEEP=sleep, LMEE_STANDIN_MARK=mark)
     e["PYTHONPATH"] = os.pathsep.join([str(HERE), e["PYTHONPATH"]])
+    return e
+
+
+def _start(spec: Path, db: str, results: Path, mark: Path, *args) -> subprocess.Popen:
     return subprocess.Popen([str(LMEE), "optimize", str(spec), "--db", db, "--results",
                              str(results), "--pipeline", "standin_opt:run_scene", "--lease", "1",
-                             "--poll", "0.1"], env=e, stdout=subprocess.PIPE,
+                             "--poll", "0.1", *args], env=_env(mark), stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True)
 
 
@@ -94,3 +98,41 @@ def test_sigkill_and_restart_lose_nothing_and_repeat_nothing(db_url, tmp_path):
     assert len(calls) == BUDGET
     assert sorted(calls.values()) == [1] * (BUDGET - 1) + [2]
     st.dispose()
+
+
+def test_batches_keep_separate_workers_busy(db_url, tmp_path):
+    """--no-work --batch 2: the optimiser only proposes; two `lmee worker` processes solve the
+    candidates, both at once."""
+    from lmee_hpc.store.models import Run
+
+    spec = _spec(tmp_path)
+    sp = load_optimize(spec)
+    mark = tmp_path / "mark"
+    mark.mkdir()
+    results = tmp_path / "results"
+    opt = _start(spec, db_url, results, mark, "--no-work", "--batch", "2")
+    workers = [subprocess.Popen([str(LMEE), "worker", "--db", db_url, "--results", str(results),
+                                 "--pipeline", "standin_opt:run_scene", "--poll", "0.05",
+                                 "--lease", "5"], env=_env(mark, 0.5),
+                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+               for _ in range(2)]
+    try:
+        out, err = opt.communicate(timeout=120)
+    finally:
+        for w in workers:
+            w.terminate()
+            w.wait(timeout=30)
+    assert opt.returncode == 1 and "stopped: evaluation budget used" in out, err[-3000:]
+    st = open_store(db_url, results)
+    hist = load(st, sp)
+    assert len(hist.candidates) == BUDGET and {c.state for c in hist.candidates} == {"DONE"}
+    with st.read() as s:
+        spans = {r.run_id: (r.claimed_at, r.finished_at, r.worker) for r in s.scalars(select(Run))}
+    st.dispose()
+    by_batch = collections.defaultdict(list)
+    for c in hist.candidates:
+        by_batch[c.batch].append(spans[c.run_id])
+    assert all(len(v) == 2 for v in by_batch.values())
+    # In every batch the two runs were solved by different workers, overlapping in time.
+    for (a0, a1, wa), (b0, b1, wb) in by_batch.values():
+        assert wa != wb and a0 < b1 and b0 < a1
