@@ -20,7 +20,7 @@ objective: {kind: min_abs_gauge_factor, tolerance: 0.05}
 constraints: {adjusted_pairs: forbid}
 screen:
   overrides: {mesh: {h: 0.4}, outputs: {error_estimate: none}}
-  evaluations: 24
+  evaluations: 12
   confirm: 2
-budget: {evaluations: 3, wall_time_s: 9000}
+budget: {evaluations: 2, wall_time_s: 9000}
 optimizer: {seed: 0, batch: 1}

@@ -41,8 +41,10 @@ def run_scene(spec, comm, progress=None):
     G = gauge(g)
     dR = G * (lam - 1.0)
     omega0 = 1.0 / (spec.material.sigma * g.radius)
-    steps = [StepRecord(lam=1.0, omega=omega0, dR=0.0, stress=0.0, stress_dimless=0.0),
-             StepRecord(lam=lam, omega=omega0 * (1 + dR), dR=dR, stress=1.0, stress_dimless=1.0)]
+    n = spec.loading.steps  # ΔΩ/Ω0 = G·(λ − 1) at every step
+    steps = [StepRecord(lam=l, omega=omega0 * (1 + G * (l - 1)), dR=G * (l - 1), stress=1.0,
+                        stress_dimless=1.0)
+             for l in (1.0 + (lam - 1.0) * i / n for i in range(n + 1))]
     if progress is not None:
         progress(1, 1, lam)
     err = os.environ.get("LMEE_STANDIN_ERR", "1e-4")
@@ -52,7 +54,7 @@ def run_scene(spec, comm, progress=None):
     return RunResult(
         family=g.family, params={}, radius=g.radius, mu=spec.material.mu,
         sigma=spec.material.sigma, length=6 * g.radius, omega0=omega0, omega0_dimless=1.0,
-        gauge_factor=G, gauge_fit="secant over the first step", lambda_max=lam,
+        gauge_factor=G, gauge_fit="secant over the first step" if n == 1 else "quadratic", lambda_max=lam,
         dR_at_lambda_max=dR, secant_at_lambda_max=G, gamma=1.0, gamma_path=1.0,
         tortuosity=1.0, n_necks=2, neck_radii=[0.5, 0.5], n_droplets=3, adjusted_pairs=[],
         steps=steps, dofs={"u": 100}, cells=50, h=spec.mesh.h, symmetry=[],

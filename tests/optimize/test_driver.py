@@ -161,3 +161,18 @@ def test_screen_overrides_are_validated_at_load():
         spec(screen={"overrides": {"mesh": {"hh": 0.9}}})
     with pytest.raises(SpecInvalid, match="overrides.meshes"):
         spec(screen={"overrides": {"meshes": {"h": 0.9}}})
+
+
+def test_dR_objective_reads_the_curve_at_its_stretch(store):
+    # ΔΩ/Ω0(1.1) = 0.1·G with λ_max = 1.2 in two steps; the run's estimate is of ΔΩ/Ω0 at
+    # λ_max, so the candidates at λ = 1.1 have none, and say so.
+    sp = spec(loading={"lambda_max": 1.2, "steps": 2},
+              objective={"kind": "dR", "lam": 1.1, "target": 0.105, "tolerance": 0.002},
+              budget={"evaluations": 30}, optimizer={"batch": 1})
+    out = optimize(store, sp, work=worker(store))
+    assert out.reason == "target"
+    b = out.answer.best
+    assert b.quantity == pytest.approx(0.1 * standin_opt.gauge(
+        type("G", (), {"k": b.values["k"], "theta": b.values["theta"]})), rel=1e-9)
+    assert abs(b.quantity - 0.105) <= 0.002 and b.error is None
+    assert "no estimate of ΔΩ/Ω0 at λ = 1.1" in b.error_note and not out.answer.verified
