@@ -82,8 +82,8 @@ def optimize(spec: OptSpecArg, db: DbOpt = None, results: ResultsOpt = None,
             fail(f"the solver pipeline does not import: {exc}", EXIT_FAILED)
 
         def work_fn(job_id: str) -> bool:
-            s = run_worker(db, results, pipeline=fn, idle_exit=True, lease_s=lease,
-                           job_ids=[job_id], poll_s=min(poll, 0.5), comm=comm)
+            s = run_worker(db, results, pipeline=fn, idle_exit=True, max_runs=1,
+                           lease_s=lease, job_ids=[job_id], poll_s=min(poll, 0.5), comm=comm)
             return s.reason != "terminated"
 
     store = open_store(db, results)

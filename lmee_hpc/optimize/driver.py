@@ -23,8 +23,9 @@ only (after a restart it may be proposed and refused again: a few milliseconds).
 are linked to the optimisation's job as ordinary runs (:func:`~lmee_hpc.optimize.history.add_candidates`):
 any worker solves them, and a point that is already a run (same scene) is reused, not re-run.
 
-Batches are synchronous: the next one is proposed when every run of the last has ended. The
-loop stops proposing when the target is reached (the best candidate's interval q ± e lies within
+``batch`` candidates are kept pending: the first batch is proposed at once, and each time a
+run ends the loop proposes as many as have ended (a new, smaller batch), so no worker waits for
+the slowest run of a batch. The loop stops proposing when the target is reached (the best candidate's interval q ± e lies within
 target ± tolerance), when the evaluation budget is used (finished + pending candidates), or when
 the wall-time budget since the first candidate has passed; pending runs are still waited for.
 """
@@ -39,7 +40,7 @@ from dataclasses import dataclass, field
 from typing import Callable
 
 from ..store.engine import Store
-from ..store.models import CANCELLED, DONE, FAILED
+from ..store.models import CANCELLED, DONE, FAILED, QUEUED
 from . import candidates as cand
 from .history import Answer, History, add_candidates, answer, ensure_job, load
 from .spec import OptimizeSpec
@@ -85,9 +86,9 @@ def optimize(store: Store, spec: OptimizeSpec, *, batch: int | None = None,
         store: the open database.
         spec: the optimisation.
         batch: candidates per batch (default ``spec.optimizer.batch``).
-        work: called with the job id while candidates are pending; solves some of them (e.g.
-            an in-process worker until the job has none left) and returns False to stop the
-            optimisation (a signal). None: only wait for other workers, polling every poll_s.
+        work: called with the job id while candidates are queued; solves one of them (an
+            in-process worker) and returns False to stop the optimisation (a signal). None:
+            only wait for other workers, polling every poll_s.
         source: the spec file's path, recorded with the job.
         poll_s: wait between looks at the queue when ``work`` is None, s.
     """
@@ -110,32 +111,35 @@ def _run(store, spec, batch, work, source, poll_s, screened) -> Outcome:
     jid = ensure_job(store, spec, source)
     infeasible: list[cand.Checked] = []
     queued = reused = 0
+    exhausted = False
     while True:
         hist = load(store, spec)
         ans = answer(hist)
         pending = hist.pending()
         reason = stop_reason(spec, hist, ans)
-        if pending:
-            if work is not None:
-                if not work(jid):
-                    return Outcome(load(store, spec), ans, "terminated", queued, reused,
-                                   infeasible)
-            else:
-                time.sleep(poll_s)
-            continue
-        if reason is not None:
-            return Outcome(hist, ans, reason, queued, reused, infeasible)
-        left = spec.budget.evaluations - len(hist.evaluated())
-        picks, refused = propose(spec, hist, min(batch, left), infeasible, screened)
-        infeasible += refused
-        if not picks:
-            return Outcome(hist, ans, "no-proposal", queued, reused, infeasible)
-        b = hist.n_batches
-        n_new = add_candidates(store, jid, b, [c.plan for c in picks], spec.max_attempts)
-        queued += n_new
-        reused += len(picks) - n_new
-        log.info("optimisation %s: batch %d, %d candidate(s) (%d new run(s)), %d refused by the "
-                 "geometry check", spec.name, b, len(picks), n_new, len(refused))
+        if reason is None and not exhausted and len(pending) < batch:
+            left = spec.budget.evaluations - len(hist.evaluated()) - len(pending)
+            picks, refused = propose(spec, hist, min(batch - len(pending), left), infeasible,
+                                     screened)
+            infeasible += refused
+            if picks:
+                b = hist.n_batches
+                n_new = add_candidates(store, jid, b, [c.plan for c in picks], spec.max_attempts)
+                queued += n_new
+                reused += len(picks) - n_new
+                log.info("optimisation %s: batch %d, %d candidate(s) (%d new run(s)), %d "
+                         "refused by the geometry check", spec.name, b, len(picks), n_new,
+                         len(refused))
+                continue
+            exhausted = True  # nothing new to propose; finish what is pending
+        if not pending:
+            return Outcome(hist, ans, reason or "no-proposal", queued, reused, infeasible)
+        if work is not None and any(c.state == QUEUED for c in pending):
+            if not work(jid):
+                return Outcome(load(store, spec), ans, "terminated", queued, reused,
+                               infeasible)
+        else:
+            time.sleep(poll_s)
 
 
 # --------------------------------------------------------------------------------------------

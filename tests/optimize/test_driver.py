@@ -33,7 +33,8 @@ def spec(**over):
 def worker(store, log=None):
     def work(job_id):
         s = run_worker(store=store, pipeline=standin_opt.run_scene, idle_exit=True, lease_s=5,
-                       poll_s=0.02, job_ids=[job_id], install_signals=False, rich=False)
+                       max_runs=1, poll_s=0.02, job_ids=[job_id], install_signals=False,
+                       rich=False)
         if log is not None:
             log.append(s.done)
         return True

@@ -101,8 +101,8 @@ def test_sigkill_and_restart_lose_nothing_and_repeat_nothing(db_url, tmp_path):
 
 
 def test_batches_keep_separate_workers_busy(db_url, tmp_path):
-    """--no-work --batch 2: the optimiser only proposes; two `lmee worker` processes solve the
-    candidates, both at once."""
+    """--no-work --batch 2: the optimiser only proposes; two `lmee worker` processes (without
+    --idle-exit) solve the candidates, both at once."""
     from lmee_hpc.store.models import Run
 
     spec = _spec(tmp_path)
@@ -129,10 +129,10 @@ def test_batches_keep_separate_workers_busy(db_url, tmp_path):
     with st.read() as s:
         spans = {r.run_id: (r.claimed_at, r.finished_at, r.worker) for r in s.scalars(select(Run))}
     st.dispose()
-    by_batch = collections.defaultdict(list)
-    for c in hist.candidates:
-        by_batch[c.batch].append(spans[c.run_id])
-    assert all(len(v) == 2 for v in by_batch.values())
-    # In every batch the two runs were solved by different workers, overlapping in time.
-    for (a0, a1, wa), (b0, b1, wb) in by_batch.values():
-        assert wa != wb and a0 < b1 and b0 < a1
+    # While the budget lasts two candidates are pending: each run overlaps a run of the other
+    # worker (the optimiser refills the queue as each run ends).
+    order = [spans[c.run_id] for c in hist.candidates]
+    overlapped = [any(w != w2 and a < b2 and a2 < b for (a2, b2, w2) in order)
+                  for (a, b, w) in order]
+    assert len({w for _, _, w in order}) == 2
+    assert sum(overlapped) >= BUDGET - 1, order
