@@ -155,7 +155,7 @@ def _report(hist, ans, ended, format: str, screen=None) -> None:
     typer.echo(f"  {summary['evaluations']} evaluation(s) in {summary['batches']} batch(es) "
                f"({summary['done']} done, {summary['failed']} failed, {summary['pending']} "
                f"pending) of a budget of {spec.budget.evaluations}; wall time "
-               f"{summary['elapsed_s']:.0f} s since the first candidate, "
+               f"{summary['elapsed_s']:.0f} s since the optimisation started, "
                f"{summary['run_wall_time_s']:.0f} s of run wall time")
     if screen is not None:
         s = summary["screen"]
@@ -201,9 +201,11 @@ def _summary(hist, ans) -> dict:
 
 
 def _elapsed(hist) -> float:
-    """From the first candidate's queueing to the last run's end (or now, while pending)."""
+    """From the optimisation's start to its last run's end (or now, while runs are pending);
+    runs reused from before the start count as ending at the start."""
     if hist.created_at is None or not hist.candidates:
         return 0.0
     if hist.pending():
         return time.time() - hist.created_at
-    return max((c.finished_at or hist.created_at) for c in hist.candidates) - hist.created_at
+    return max([c.finished_at or 0.0 for c in hist.candidates] + [hist.created_at]) \
+        - hist.created_at
