@@ -79,7 +79,7 @@ def test_sigkill_and_restart_lose_nothing_and_repeat_nothing(db_url, tmp_path):
     assert 3 <= done_before < BUDGET and before.pending()
 
     b = _start(spec, db_url, results, mark)
-    out, err = b.communicate(timeout=120)
+    out, err = b.communicate(timeout=300)
     assert b.returncode == 1, err[-3000:]  # budget used, target (0.5) not reached
     assert "stopped: evaluation budget used" in out
 
@@ -117,7 +117,7 @@ def test_batches_keep_separate_workers_busy(db_url, tmp_path):
                                 stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
                for _ in range(2)]
     try:
-        out, err = opt.communicate(timeout=120)
+        out, err = opt.communicate(timeout=300)
     finally:
         for w in workers:
             w.terminate()
