@@ -1,8 +1,9 @@
 # Horseshoe parameters that minimise |G| (docs/optimize.md, "Studies").
 #   lmee optimize jobs/optimize/horseshoe-zero-g.yaml
 # Screening on h = 0.4 R without an error estimate (there the two-level estimate is refused:
-# the h = 0.8 R mesh is no coarser, neck refinement sets both), then the best screened points
+# the h = 0.8 R mesh is no coarser, neck refinement sets both), then the best screened point
 # on h = 0.3 R with the two-level estimate (h = 0.6 R), so the answer carries its error.
+# (10 screening runs and one confirmation: what fits in two hours on a shared 2-core machine.)
 name: opt-horseshoe-zero-g
 description: >
   One-period horseshoe meander: the spacings k1, k2 and angles θ1, θ2 with the smallest |G|
@@ -20,7 +21,7 @@ objective: {kind: min_abs_gauge_factor, tolerance: 0.05}
 constraints: {adjusted_pairs: forbid}
 screen:
   overrides: {mesh: {h: 0.4}, outputs: {error_estimate: none}}
-  evaluations: 12
-  confirm: 2
-budget: {evaluations: 2, wall_time_s: 9000}
+  evaluations: 10
+  confirm: 1
+budget: {evaluations: 1, wall_time_s: 9000}
 optimizer: {seed: 0, batch: 1}
