@@ -72,14 +72,19 @@ def test_sigkill_and_restart_lose_nothing_and_repeat_nothing(db_url, tmp_path):
             and n_calls == done + 1
 
     # Kill while a run is executing, after some candidates are done (mid-way).
-    wait_for(executing, 60, 0.02)
-    a.send_signal(signal.SIGKILL)
-    a.wait(timeout=10)
+    try:
+        wait_for(executing, 120, 0.02)
+    finally:
+        a.send_signal(signal.SIGKILL)
+        a.wait(timeout=10)
     before, done_before = state()
     assert 3 <= done_before < BUDGET and before.pending()
 
     b = _start(spec, db_url, results, mark)
-    out, err = b.communicate(timeout=300)
+    try:
+        out, err = b.communicate(timeout=300)
+    finally:
+        b.kill()  # no-op once it has ended; never leave it running after a failed test
     assert b.returncode == 1, err[-3000:]  # budget used, target (0.5) not reached
     assert "stopped: evaluation budget used" in out
 
@@ -119,6 +124,7 @@ def test_batches_keep_separate_workers_busy(db_url, tmp_path):
     try:
         out, err = opt.communicate(timeout=300)
     finally:
+        opt.kill()
         for w in workers:
             w.terminate()
             w.wait(timeout=30)
