@@ -29,8 +29,9 @@ def optimization_jobs(store: Store, jobs: Iterable[str]) -> list[tuple[str, dict
 
 def optimize_report(store: Store, jobs: Iterable[str], out_dir: str | Path,
                     families: Iterable[str] = ()) -> list[Path]:
-    """Write ``optimize-<name>.csv``, ``optimize-<name>-objective.png`` and
-    ``optimize-<name>-path.png`` for each optimisation among ``jobs`` (every one if empty).
+    """Write ``optimize-<name>-<id>.csv``, ``…-objective.png`` and ``…-path.png`` for each
+    optimisation among ``jobs`` (every one if empty); ``<id>`` is the first 8 hex digits of the
+    job id after ``opt-``.
 
     The CSV has one row per candidate in proposal order: n, batch, run_id, the free parameters,
     state, quantity (G or ΔΩ/Ω0(λ)), error (its estimate; empty: none), error_note, objective
@@ -58,7 +59,7 @@ def optimize_report(store: Store, jobs: Iterable[str], out_dir: str | Path,
         if not hist.candidates:
             continue
         ans = answer(hist)
-        stem = f"optimize-{slug(spec.name)}"
+        stem = f"optimize-{slug(spec.name)}-{jid[4:12]}"  # two optimisations may share a name
         keys = list(spec.free)
         best, rows = math.inf, []
         for c in hist.candidates:

@@ -40,9 +40,12 @@ def finished(store, tmp_path):
 def test_report_writes_csv_and_figures(store, finished, tmp_path):
     _, sp = finished
     files = optimize_report(store, ["rep"], tmp_path / "out")
+    from lmee_hpc.optimize.history import job_id_of
+
+    stem = f"optimize-rep-{job_id_of(sp)[4:12]}"
     names = sorted(f.name for f in files)
-    assert names == ["optimize-rep-objective.png", "optimize-rep-path.png", "optimize-rep.csv"]
-    rows = list(csv.DictReader(open(tmp_path / "out" / "optimize-rep.csv")))
+    assert names == [f"{stem}-objective.png", f"{stem}-path.png", f"{stem}.csv"]
+    rows = list(csv.DictReader(open(tmp_path / "out" / f"{stem}.csv")))
     assert [int(r["n"]) for r in rows] == list(range(1, len(rows) + 1))
     best = [float(r["best_so_far"]) for r in rows]
     assert best == sorted(best, reverse=True)  # never increases
