@@ -143,7 +143,8 @@ def _path_plot(path: Path, spec, hist, ans) -> Path:
         fig.colorbar(sc, ax=ax, label="evaluation")
         return save(fig, path)
     m = len(keys) - 1
-    fig, axes = plt.subplots(m, m, figsize=(3.2 * m + 1.2, 3.0 * m), dpi=110, squeeze=False)
+    fig, axes = plt.subplots(m, m, figsize=(max(6.4, 3.2 * m + 1.2), max(4.6, 3.0 * m)),
+                             dpi=110, squeeze=False)
     sc = None
     for i in range(m):          # row: parameter i + 1
         for j in range(m):      # column: parameter j
@@ -172,6 +173,6 @@ def _path_plot(path: Path, spec, hist, ans) -> Path:
     if sc is not None:
         fig.colorbar(sc, ax=[a for row in axes for a in row], label="evaluation", shrink=0.8)
     fig.suptitle(f"{spec.name}: candidates in parameter space (★ best, × failed)", fontsize=9)
-    fig.savefig(path)
+    fig.savefig(path, bbox_inches="tight")  # the colour bar spans the panels: no tight_layout
     plt.close(fig)
     return path
