@@ -13,6 +13,7 @@ import json
 from dataclasses import dataclass
 from typing import Any
 
+from .. import RESULT_FORMAT_VERSION
 from ..errors import GeometryInvalid, SpecInvalid
 from ..spec.job import (RunPlan, _check_fillets, canonical_json, family_params, run_id_of,
                         validate_scene)
@@ -74,7 +75,8 @@ def check(spec: OptimizeSpec, values: dict[str, float]) -> Checked:
         params[names[key]] = v
     canon = canonical_json(scene.model_dump(mode="json"))
     return Checked(values, RunPlan(index=0, scene=scene, params=params, canonical=canon,
-                                   run_id=run_id_of(canon)))
+                                   run_id=run_id_of(canon),
+                                   result_format=RESULT_FORMAT_VERSION))
 
 
 def _constraint_violation(spec: OptimizeSpec, built: Any) -> str | None:

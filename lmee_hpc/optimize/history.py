@@ -140,7 +140,8 @@ def add_candidates(store: Store, job_id: str, batch: int, plans: list, max_attem
                         .where(JobRun.job_id == job_id)) or 0
         seq0 = (s.scalar(select(func.max(Run.seq))) or 0) + 1
         new = [dict(run_id=p.run_id, seq=seq0 + n, job_id=job_id, family=job.family,
-                    scene=p.canonical, params=p.params, output_dir=None, state=QUEUED,
+                    scene=p.canonical, result_format=p.result_format, params=p.params,
+                    output_dir=None, state=QUEUED,
                     attempts=0, max_attempts=max_attempts, created_at=now)
                for n, p in enumerate(q for q in plans if q.run_id not in existing)]
         if new:
