@@ -17,8 +17,9 @@ are not free) plus:
   best screened points start the optimisation on the spec's own scene.
 
 The optimisation's identity (:meth:`OptimizeSpec.optimization_id`) is the hash of everything but
-``description``, ``budget`` and ``optimizer.batch``: raising the budget or changing the batch
-size continues the same optimisation; any other change starts a new one.
+``description``, ``budget`` and ``optimizer.batch``, and of the result format: raising the
+budget or changing the batch size continues the same optimisation; any other change, or a new
+result format, starts a new one.
 """
 
 from __future__ import annotations
@@ -237,14 +238,19 @@ class OptimizeSpec(Strict):
         return {s: getattr(self, s).model_dump(mode="json") for s in _SCENE_SECTIONS}
 
     def optimization_id(self) -> str:
-        """sha256 of the spec without description, budget and batch size."""
+        """sha256 of the spec without description, budget and batch size, and of the result
+        format: after a change of format (new physics or geometry, new run ids) the same spec
+        is a new optimisation, not one that mixes results of both formats."""
+        from .. import RESULT_FORMAT_VERSION
+
         doc = self.model_dump(mode="json")
         for k in ("description", "budget"):
             doc.pop(k, None)
         doc["optimizer"].pop("batch", None)
         if doc.get("screen") is None:  # no screening stage: the id it had before the option
             doc.pop("screen", None)
-        return hashlib.sha256(("lmee-optimize:" + canonical_json(doc)).encode()).hexdigest()
+        return hashlib.sha256((f"lmee-optimize:v{RESULT_FORMAT_VERSION}:" + canonical_json(doc))
+                              .encode()).hexdigest()
 
 
 def _field_kind(gcls: type[BaseModel], path: tuple[str, str]) -> type | None:
