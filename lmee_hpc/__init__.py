@@ -8,5 +8,6 @@ queue), ``worker``, ``report``, ``cli``.
 
 __version__ = "0.1.0"
 
-#: Version of the result record layout; part of every run's identity hash.
-RESULT_FORMAT_VERSION = 1
+#: Version of the result record layout; part of every run's identity hash. 2: every neck is
+#: rounded by default (mesh.neck_fillet = 0.15 R) and a_min defaults to 0.3 R.
+RESULT_FORMAT_VERSION = 2

@@ -181,8 +181,9 @@ def solve_scene(spec: SceneSpec, scene, comm: MPI.Comm = MPI.COMM_WORLD, progres
     finally:
         if mech is not None:
             mech.destroy()
+    warnings.extend(_lowered_rims_warning(ms.rims, spec.mesh.neck_fillet))
     if need_mechanics:
-        warnings.extend(_thin_neck_warning(spec, scene))
+        warnings.extend(_thin_neck_warning(scene, ms.rims))
     fields = recorder.fields() if recorder is not None else {}
     es.destroy()
 
@@ -226,24 +227,47 @@ def solve_scene(spec: SceneSpec, scene, comm: MPI.Comm = MPI.COMM_WORLD, progres
                 "electro_direct_fallbacks": es.fallbacks,
                 "stability": stability,
                 "resistance_bound": "Ω_h ≤ Ω (conforming energy: conductance over-estimated)"},
-        fields=fields, warnings=warnings,
+        fields=fields, warnings=warnings, neck_rims=neck_rims(ms.rims),
     )
 
 
-def _thin_neck_warning(spec: SceneSpec, scene) -> list[str]:
+def _thin_neck_warning(scene, rims) -> list[str]:
     """The warning for sharp necks thinner than :data:`THIN_NECK` on the path, if any."""
-    from .geometry.fillet import FilletUnsupported, check_fillets
-    thin = [a for a in (scene.path.neck_radii if scene.path is not None else ()) if a < THIN_NECK]
-    if not thin or spec.mesh.neck_fillet > 0.0:
+    if scene.path is None:
         return []
-    advice = "rounded rims (mesh.neck_fillet, 0.1–0.2 R) give a converged answer"
-    try:
-        check_fillets(scene, spec.mesh.symmetry, 0.1)
-    except FilletUnsupported as exc:
-        advice = f"rounded rims would, but this scene cannot have them here ({exc})"
+    on_path = {frozenset(p) for p in zip(scene.path.nodes[:-1], scene.path.nodes[1:])}
+    thin = [r.a for r in rims if r.rho <= 0.0 and r.a < THIN_NECK
+            and frozenset((r.i, r.j)) in on_path]
+    if not thin:
+        return []
     return [f"{len(thin)} neck(s) on the path are thinner than {THIN_NECK} R (the thinnest "
             f"{min(thin):.3g} R) and have sharp rims: there ΔΩ/Ω0 depends on the rim and does "
-            f"not converge under neck refinement; {advice}"]
+            "not converge under neck refinement; rounded rims (mesh.neck_fillet, the default "
+            "0.15 R) give a converged answer"]
+
+
+def _lowered_rims_warning(rims, asked: float) -> list[str]:
+    """A warning naming the necks whose rim is smaller than ``mesh.neck_fillet``."""
+    low = [r for r in rims if r.rho < asked]
+    if not low or asked <= 0.0:
+        return []
+    sharp = sum(1 for r in low if r.rho <= 0.0)
+    first = low[0]
+    return [f"{len(low)} of {len(rims)} neck rims are smaller than mesh.neck_fillet = {asked:g} R "
+            f"({sharp} left sharp; smallest ρ {min(r.rho for r in low):.3g} R): e.g. droplets "
+            f"{first.i} and {first.j}: {first.reason}; every neck's ρ is in neck_rims"]
+
+
+def neck_rims(rims) -> list[dict]:
+    """The record of every neck's rim (:attr:`RunResult.neck_rims`)."""
+    out = []
+    for r in rims:
+        row = {"i": r.i, "j": r.j, "rho": r.rho, "a": r.a,
+               "waist": (r.centre[1] - r.rho) if r.rho > 0.0 else r.a}
+        if r.reason:
+            row["reason"] = r.reason
+        out.append(row)
+    return out
 
 
 def _locate_mode(mech, scene) -> dict:

@@ -91,6 +91,9 @@ class RunResult:
     error_detail: dict[str, Any] = field(default_factory=dict)  # quantity, levels, order, reason
     percolates: bool = True
     warnings: list[str] = field(default_factory=list)
+    #: the rim of every neck: droplets i, j, rim radius rho (R; 0 = sharp), the sharp neck
+    #: radius a and the waist r_f − ρ of the rounded neck (R), and why ρ is lower than asked
+    neck_rims: list[dict[str, Any]] = field(default_factory=list)
     fields: dict[str, Any] = field(default_factory=dict, repr=False)  # arrays for HDF5, if asked
 
     def curve(self) -> list[dict[str, float]]:

@@ -275,4 +275,4 @@ def build_scene(geometry) -> Scene:
     box_lo, box_hi = scene_box(c, r, length, geometry.margin)
     return Scene(family=family, centres=c, radii=r, box_lo=box_lo, box_hi=box_hi,
                  cylinder_radius=None, links=links, family_gamma=layout.family_gamma,
-                 path=stats, adjusted=adjusted, mirror=mirror_planes(c, r))
+                 path=stats, adjusted=adjusted, mirror=mirror_planes(c, r), g_min=geometry.g_min)

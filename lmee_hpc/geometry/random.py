@@ -241,4 +241,5 @@ def build_random_scene(g) -> Scene:
     box_hi = hi + np.array([0.0, g.margin, g.margin])
     return Scene(family="random", centres=cs.reshape(-1, 3), radii=rs, box_lo=box_lo,
                  box_hi=box_hi, cylinder_radius=None, links=links_s, family_gamma=math.nan,
-                 path=stats, adjusted=(), mirror=(), percolates=percolates, network=network)
+                 path=stats, adjusted=(), mirror=(), percolates=percolates, network=network,
+                 g_min=g.g_min)

@@ -99,6 +99,8 @@ class Scene:
             x = L for the second) or (centre, radius, normal): the LM within that droplet on
             the side of the plane through its centre that the normal points to; () means the
             end faces.
+        g_min: smallest gap between droplets the scene allows (the near-tangent rule), in R; the
+            neck rims keep it too.
     """
 
     family: str
@@ -115,6 +117,7 @@ class Scene:
     percolates: bool = True
     network: NetworkStats | None = None
     terminals: tuple = ()
+    g_min: float = 0.1
 
     @property
     def length(self) -> float:

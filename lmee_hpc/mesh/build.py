@@ -31,7 +31,7 @@ from ..errors import MeshFailed
 from ..geometry.scene import Scene
 from ..spec.scene import MeshOptions
 from . import tags as T
-from .lm import CLEARANCE_OK, SEAM_OK, fillet_necks, fuse_cluster, sphere_frames
+from .lm import CLEARANCE_OK, SEAM_OK, add_rims, fuse_cluster, sphere_frames
 
 #: relative tolerance of the CAD volume checks (OCC's mass properties are accurate to ~1e-9).
 CAD_VOLUME_RTOL = 1e-6
@@ -56,6 +56,8 @@ class MeshedScene:
         seconds: wall time of CAD + meshing on the meshing rank.
         stages: seconds per meshing stage on the meshing rank (``fuse``, ``clip_fragment``,
             ``checks``, ``generate``) and ``distribute`` (gmsh model → distributed DOLFINx mesh).
+        rims: the :class:`~lmee_hpc.geometry.rims.Ring` of every neck, in the order of
+            ``scene.links`` (ρ = 0 where the neck is sharp).
         info: ``rotated_spheres`` (spheres turned away from gmsh's default orientation),
             ``fuse_retries`` (fuses redone part by part), ``lm_volumes``, ``mesh_nodes``.
     """
@@ -72,6 +74,7 @@ class MeshedScene:
     seconds: float = 0.0
     stages: dict = field(default_factory=dict)
     info: dict = field(default_factory=dict)
+    rims: tuple = ()
 
     @property
     def symmetry_factor(self) -> int:
@@ -93,29 +96,35 @@ def _clusters(scene: Scene) -> list[list[int]]:
     return [list(np.flatnonzero(label == c)) for c in range(ncomp)]
 
 
-def _analytic_lm_volume(scene: Scene, lo, hi, cluster: list[int] | None = None,
-                        fillet: float = 0.0) -> float:
+def _analytic_lm_volume(scene: Scene, lo, hi, rings=()) -> tuple[float, float, float]:
+    """Exact LM volume of the clipped union of spheres plus the rims (R³), the error of the
+    rims' share (:func:`lmee_hpc.geometry.rims.rims_volume`) and the allowance for OCC's mass
+    properties of meeting rims (``MEETING_MASS_ALLOWANCE`` of their volume)."""
     if scene.cylinder_radius is not None:
         r = scene.cylinder_radius
         frac = 1.0 / 2 ** sum(1 for a in (1, 2) if lo[a] >= 0.0)  # mirror cuts through the axis
-        return math.pi * r * r * (hi[0] - lo[0]) * frac
+        return math.pi * r * r * (hi[0] - lo[0]) * frac, 0.0, 0.0
+    from ..geometry.rims import MEETING_MASS_ALLOWANCE, rims_volume
     from ..geometry.volume import union_volume
-    idx = slice(None) if cluster is None else cluster
-    return (float(union_volume(scene.centres[idx], scene.radii[idx], lo, hi))
-            + _fillet_volume(scene, lo, hi, fillet))
+    rings = list(rings)
+    gains, err = rims_volume(rings, scene.centres, scene.radii, lo, hi)
+    allow = MEETING_MASS_ALLOWANCE * sum(g for g, r in zip(gains, rings) if r.meets)
+    return float(union_volume(scene.centres, scene.radii, lo, hi)) + float(gains.sum()), err, allow
 
 
-def _fillet_volume(scene: Scene, lo, hi, rho: float) -> float:
-    """:func:`lmee_hpc.geometry.fillet.fillet_volume`, its refusals as MeshFailed."""
-    from ..geometry.fillet import FilletUnsupported, fillet_volume
-    try:
-        return fillet_volume(scene, lo, hi, rho)
-    except FilletUnsupported as exc:
-        raise MeshFailed(f"mesh.neck_fillet = {rho} R: {exc}", check="fillet") from None
+def _remove_free_entities(gmsh) -> None:
+    """Remove surfaces, curves and points that bound nothing (the rim rings' generating faces
+    and arc centres): gmsh would mesh them into nodes and facets of no cell."""
+    for dim in (2, 1, 0):
+        free = [(dim, t) for _, t in gmsh.model.getEntities(dim)
+                if not len(gmsh.model.getAdjacencies(dim, t)[0])]
+        if free:
+            gmsh.model.occ.remove(free)
+            gmsh.model.occ.synchronize()
 
 
-def _mesh_sizes(gmsh, scene: Scene, opts: MeshOptions, interface_surfaces: list[int]):
-    """Size field: h at LM surfaces growing to h_far, finer balls at every neck."""
+def _mesh_sizes(gmsh, opts: MeshOptions, interface_surfaces: list[int], rings):
+    """Size field: h at LM surfaces growing to h_far, finer balls at every neck (and its rim)."""
     f = gmsh.model.mesh.field
     fields = []
     if interface_surfaces:
@@ -128,18 +137,18 @@ def _mesh_sizes(gmsh, scene: Scene, opts: MeshOptions, interface_surfaces: list[
         f.setNumber(thr, "DistMin", 0.25 * opts.h)
         f.setNumber(thr, "DistMax", 0.25 * opts.h + 3.0 * max(opts.h_far - opts.h, 0.0))
         fields.append(thr)
-    for i, j in np.asarray(scene.links).reshape(-1, 2):
-        ci, cj = scene.centres[i], scene.centres[j]
-        ri, rj = scene.radii[i], scene.radii[j]
-        d = float(np.linalg.norm(cj - ci))
-        t = (d * d + ri * ri - rj * rj) / (2 * d)
-        a = math.sqrt(max(ri * ri - t * t, 0.0))
-        c = ci + (cj - ci) * (t / d)
-        size = min(opts.neck_refinement * opts.h, max(0.5 * a, 0.02))
+    for ring in rings:
+        c = np.asarray(ring.origin) + ring.x_i * np.asarray(ring.axis)
+        waist = ring.centre[1] - ring.rho if ring.rho > 0.0 else ring.a
+        size = min(opts.neck_refinement * opts.h, max(0.5 * waist, 0.02))
         if size >= opts.h * 0.999:
             continue
+        reach = ring.a
+        if ring.rho > 0.0:
+            ends = np.array([ring.y_i, ring.y_j])
+            reach = max(reach, float(np.max(np.hypot(ends[:, 0] - ring.x_i, ends[:, 1]))))
         ball = f.add("Ball")
-        f.setNumber(ball, "Radius", a + 2 * size)
+        f.setNumber(ball, "Radius", reach + 2 * size)
         f.setNumber(ball, "Thickness", 2 * opts.h)
         f.setNumber(ball, "VIn", size)
         f.setNumber(ball, "VOut", opts.h_far)
@@ -159,9 +168,12 @@ def _mesh_sizes(gmsh, scene: Scene, opts: MeshOptions, interface_surfaces: list[
         gmsh.option.setNumber(name, 0)
 
 
-def _build_model(gmsh, scene: Scene, opts: MeshOptions, lo, hi, stages: dict, info: dict
-                 ) -> tuple[dict, list[int]]:
-    """Build and mesh the CAD model on this rank; returns (volumes, LM cluster tags)."""
+def _build_model(gmsh, scene: Scene, opts: MeshOptions, lo, hi, rings: list, stages: dict,
+                 info: dict) -> tuple[dict, list[int]]:
+    """Build and mesh the CAD model on this rank; returns (volumes, LM cluster tags).
+
+    ``rings`` (the planned rims, one per link) is updated in place where OCC needed a smaller ρ.
+    """
     occ = gmsh.model.occ
     t0 = time.perf_counter()
     clusters = _clusters(scene)
@@ -176,11 +188,23 @@ def _build_model(gmsh, scene: Scene, opts: MeshOptions, lo, hi, stages: dict, in
                                seam_ok=CLEARANCE_OK if scene.family == "random" else SEAM_OK)
         info["rotated_spheres"] = frames.rotated
         info["fuse_retries"] = 0
+        from ..geometry.rims import ring_gain
+        from ..geometry.volume import union_volume
+        big_lo = (scene.centres - scene.radii[:, None]).min(axis=0) - 1.0
+        big_hi = (scene.centres + scene.radii[:, None]).max(axis=0) + 1.0
+        def gain(ring, earlier):
+            return ring_gain(ring, earlier, scene.centres, scene.radii, big_lo, big_hi)
+
         for members in clusters:
             dimtags, retries = fuse_cluster(occ, scene.centres, scene.radii, members, frames)
-            if opts.neck_fillet > 0.0:
-                dimtags = fillet_necks(occ, dimtags, scene.centres, scene.radii, scene.links,
-                                       opts.neck_fillet)
+            own = set(members)
+            mine = [k for k, r in enumerate(rings) if r.rho > 0.0 and r.i in own]
+            if mine:
+                before = float(union_volume(scene.centres[members], scene.radii[members],
+                                            big_lo, big_hi))
+                dimtags, built = add_rims(occ, dimtags, [rings[k] for k in mine], before, gain)
+                for k, ring in zip(mine, built):
+                    rings[k] = ring
             lm_inputs += dimtags
             info["fuse_retries"] += retries
         expected_clusters = clusters
@@ -193,6 +217,7 @@ def _build_model(gmsh, scene: Scene, opts: MeshOptions, lo, hi, stages: dict, in
     clipped, _ = occ.intersect(lm_inputs, [(3, clipper)])
     out, out_map = occ.fragment([(3, box)], clipped)
     occ.synchronize()
+    _remove_free_entities(gmsh)
     t2 = time.perf_counter()
     stages["clip_fragment"] = t2 - t1
     lm_vols = sorted({t for m in out_map[1:] for (d, t) in m if d == 3})
@@ -205,15 +230,10 @@ def _build_model(gmsh, scene: Scene, opts: MeshOptions, lo, hi, stages: dict, in
         raise MeshFailed(f"CAD fragments do not fill the box: {total:.9g} vs {box_vol:.9g} (R³)",
                          check="box volume")
     v_lm_cad = sum(mass[t] for t in lm_vols)
-    v_lm_exact = _analytic_lm_volume(scene, lo, hi, fillet=opts.neck_fillet)
-    if abs(v_lm_cad - v_lm_exact) > 1e-5 * v_lm_exact:
-        if opts.neck_fillet > 0.0:
-            raise MeshFailed(f"liquid-metal CAD volume {v_lm_cad:.9g} differs from the analytic "
-                             f"union plus neck fillets {v_lm_exact:.9g} (R³): OCC's fillets do not "
-                             "form the separate rings assumed (fillets that meet at a junction "
-                             "of necks are not supported); lower or drop mesh.neck_fillet",
-                             check="LM volume")
-        raise MeshFailed(f"liquid-metal CAD volume {v_lm_cad:.9g} differs from the analytic union "
+    v_lm_exact, v_rim_err, v_allow = _analytic_lm_volume(scene, lo, hi, rings)
+    if abs(v_lm_cad - v_lm_exact) > 1e-5 * v_lm_exact + 4.0 * v_rim_err + v_allow:
+        what = "union of spheres plus rims" if any(r.rho > 0 for r in rings) else "union"
+        raise MeshFailed(f"liquid-metal CAD volume {v_lm_cad:.9g} differs from the analytic {what} "
                          f"{v_lm_exact:.9g} (R³): a boolean lost or added a piece",
                          check="LM volume")
     if len(lm_vols) != len(expected_clusters):
@@ -256,7 +276,7 @@ def _build_model(gmsh, scene: Scene, opts: MeshOptions, lo, hi, stages: dict, in
         gmsh.model.addPhysicalGroup(2, surfs, tag)
 
     info["lm_volumes"] = len(lm_vols)
-    _mesh_sizes(gmsh, scene, opts, interface)
+    _mesh_sizes(gmsh, opts, interface, rings)
     t3 = time.perf_counter()
     stages["checks"] = t3 - t2
     gmsh.option.setNumber("Mesh.Algorithm", 6)
@@ -269,9 +289,19 @@ def _build_model(gmsh, scene: Scene, opts: MeshOptions, lo, hi, stages: dict, in
         raise MeshFailed(f"gmsh could not mesh the scene: {exc}", check="generate") from exc
     stages["generate"] = time.perf_counter() - t3
     info["mesh_nodes"] = int(len(gmsh.model.mesh.getNodes()[0]))
-    vols = {"box": box_vol, "lm_cad": v_lm_cad, "lm_exact": v_lm_exact,
+    vols = {"box": box_vol, "lm_cad": v_lm_cad, "lm_exact": v_lm_exact, "rims_error": v_rim_err,
+            "rims_occ_allowance": v_allow,
             "elastomer_cad": sum(mass[t] for t in el_vols)}
     return vols, [T.LM_BASE + c for c in range(len(lm_vols))]
+
+
+def plan_scene_rims(scene: Scene, opts: MeshOptions) -> list:
+    """The rim of every neck of ``scene`` for ``opts.neck_fillet`` (pure geometry)."""
+    from ..geometry.rims import plan_rims
+    if scene.cylinder_radius is not None:
+        return []
+    return plan_rims(scene.centres, scene.radii, scene.links, opts.neck_fillet, scene.g_min,
+                     scene.mirror if opts.symmetry == "auto" else ())
 
 
 def build_mesh(scene: Scene, opts: MeshOptions, comm: MPI.Comm = MPI.COMM_WORLD) -> MeshedScene:
@@ -291,7 +321,7 @@ def build_mesh(scene: Scene, opts: MeshOptions, comm: MPI.Comm = MPI.COMM_WORLD)
             raise MeshFailed(f"mirror plane {name} = 0 is not inside the box", check="mirror")
     t0 = time.perf_counter()
     err = None
-    vols, lm_tags, stages, info = {}, [], {}, {}
+    vols, lm_tags, stages, info, rings = {}, [], {}, {}, []
     # gmsh installs a SIGINT handler unless told not to; workers own their signals.
     kwargs = {"interruptible": False} if _gmsh_accepts_interruptible(gmsh) else {}
     gmsh.initialize(**kwargs)
@@ -300,7 +330,8 @@ def build_mesh(scene: Scene, opts: MeshOptions, comm: MPI.Comm = MPI.COMM_WORLD)
     try:
         if comm.rank == 0:
             try:
-                vols, lm_tags = _build_model(gmsh, scene, opts, lo, hi, stages, info)
+                rings = plan_scene_rims(scene, opts)
+                vols, lm_tags = _build_model(gmsh, scene, opts, lo, hi, rings, stages, info)
             except MeshFailed as exc:
                 err = exc
             except Exception as exc:  # OCC boolean failures surface as generic exceptions
@@ -308,7 +339,8 @@ def build_mesh(scene: Scene, opts: MeshOptions, comm: MPI.Comm = MPI.COMM_WORLD)
         err = comm.bcast(err, root=0)
         if err is not None:
             raise err
-        vols, lm_tags, stages, info = comm.bcast((vols, lm_tags, stages, info), root=0)
+        vols, lm_tags, stages, info, rings = comm.bcast((vols, lm_tags, stages, info, rings),
+                                                        root=0)
         t1 = time.perf_counter()
         mesh, cell_tags, facet_tags = compat.model_to_mesh(gmsh.model, comm, 0, gdim=3)
         stages["distribute"] = comm.bcast(time.perf_counter() - t1, root=0)
@@ -317,7 +349,8 @@ def build_mesh(scene: Scene, opts: MeshOptions, comm: MPI.Comm = MPI.COMM_WORLD)
     seconds = comm.bcast(time.perf_counter() - t0, root=0)
     ms = MeshedScene(mesh=mesh, cell_tags=cell_tags, facet_tags=facet_tags, mirror=mirror,
                      lm_clusters=tuple(lm_tags), box_lo=lo, box_hi=hi, volumes=vols,
-                     gmsh_version=gmsh.__version__, seconds=seconds, stages=stages, info=info)
+                     gmsh_version=gmsh.__version__, seconds=seconds, stages=stages, info=info,
+                     rims=tuple(rings))
     check_mesh_volumes(ms, opts)
     return ms
 

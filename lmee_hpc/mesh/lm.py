@@ -59,7 +59,8 @@ from ..errors import MeshFailed
 from ..geometry.build import fibonacci_sphere
 from ..geometry.volume import union_volume
 
-__all__ = ["BATCH", "CLEARANCE_OK", "FUSE_RTOL", "SEAM_OK", "SphereFrames", "fuse_cluster", "sphere_frames"]
+__all__ = ["BATCH", "CLEARANCE_OK", "FUSE_RTOL", "SEAM_OK", "SphereFrames", "add_rims", "add_ring",
+           "fuse_cluster", "sphere_frames"]
 
 _log = logging.getLogger("lmee_hpc.mesh")
 
@@ -353,45 +354,90 @@ def fuse_cluster(occ, centres: np.ndarray, radii: np.ndarray, members: list[int]
     return parts[0].dimtags, fuser.retries
 
 
-def fillet_necks(occ, dimtags: list[tuple[int, int]], centres: np.ndarray, radii: np.ndarray,
-                 links: np.ndarray, rho: float) -> list[tuple[int, int]]:
-    """Round the neck edges of a fused cluster with fillets of radius ``rho``
-    (:mod:`lmee_hpc.geometry.fillet`); returns the new dim-tags.
+def add_rims(occ, dimtags: list[tuple[int, int]], rings: list, expected: float, gain
+             ) -> tuple[list[tuple[int, int]], list]:
+    """Fuse the rings of revolution of rounded necks (:mod:`lmee_hpc.geometry.rims`) into a
+    fused cluster.
 
-    A neck edge is a curve of the solid whose points (sampled at five parameters) all lie on
-    the neck circle of one of ``links`` to 1e-6 R; gmsh may split a circle at a seam, so one
-    neck can be several curves.
+    Args:
+        occ: gmsh's OCC module; dimtags: the cluster's solids, of volume ``expected`` (R³).
+        rings: the cluster's :class:`~lmee_hpc.geometry.rims.Ring` objects with ρ > 0.
+        gain: ``gain(ring, earlier)`` → (volume the ring adds after the ``earlier`` rings, its
+            error), R³.
 
-    Raises:
-        MeshFailed: OCC could not fillet (check "fillet").
+    All rings go in one fuse, checked against the sum of their gains (allowing for OpenCASCADE's
+    inexact mass properties where rims meet, ``MEETING_MASS_ALLOWANCE`` of the rims module). If
+    that fails or misses its volume, they are fused one at a time, each checked against its own gain; a ring OCC will
+    not fuse is tried again with ρ × 0.8 down to the floor of the rims module, then left out (a
+    sharp neck), and its ``reason`` says so.
+
+    Returns:
+        The new dim-tags and the rings as built (same order; ρ possibly lowered).
     """
-    import gmsh
+    from ..geometry.rims import MEETING_MASS_ALLOWANCE
 
-    from ..geometry.graph import nearest_neck
+    if not rings:
+        return dimtags, []
+    total, err, allow = 0.0, 0.0, 0.0
+    for m, ring in enumerate(rings):
+        g, e = gain(ring, rings[:m])
+        total, err = total + g, err + e
+        allow += MEETING_MASS_ALLOWANCE * g if ring.meets else 0.0
+    solids = [add_ring(occ, ring) for ring in rings]
+    out = _fuse_checked(occ, dimtags, [dt for sol in solids for dt in sol], expected + total,
+                        FUSE_RTOL * expected + 4.0 * err + allow)
+    if out is not None:
+        return out, list(rings)
+    _log.info("fuse of %d rims failed; fusing them one at a time", len(rings))
+    acc, vol, built = dimtags, expected, []
+    for ring, solid in zip(rings, solids):
+        asked = ring.rho
+        while True:
+            g, e = gain(ring, built)
+            slack = MEETING_MASS_ALLOWANCE * g if ring.meets else 0.0
+            nxt = _fuse_checked(occ, acc, solid, vol + g, FUSE_RTOL * vol + 4.0 * e + slack)
+            if nxt is not None:
+                acc, vol = nxt, vol + g
+                built.append(ring)
+                break
+            occ.remove(solid, recursive=True)
+            ring = ring.lowered(f"ρ lowered from {asked:g} R: OpenCASCADE could not fuse its "
+                                f"rim at ρ = {ring.rho:.3g} R")
+            if ring.rho <= 0.0:
+                built.append(ring)
+                break
+            solid = add_ring(occ, ring)
+    return acc, built
 
-    occ.synchronize()
-    volumes = [t for d, t in dimtags if d == 3]
-    curves = set()
-    surfaces = gmsh.model.getBoundary([(3, v) for v in volumes], combined=False, oriented=False)
-    for d, c in gmsh.model.getBoundary(surfaces, combined=False, oriented=False):
-        c = abs(c)
-        if d != 1 or c in curves:
-            continue
-        lo, hi = gmsh.model.getParametrizationBounds(1, c)
-        ts = np.linspace(lo[0], hi[0], 5)
-        points = np.reshape(gmsh.model.getValue(1, c, list(ts)), (-1, 3))
-        near = [nearest_neck(p, centres, radii, links) for p in points]
-        if all(n is not None and n[1] < 1e-6 for n in near) and len({n[0] for n in near}) == 1:
-            curves.add(c)
-    if not curves:
-        return dimtags
+
+def _fuse_checked(occ, obj, tool, want: float, tol: float):
+    """``obj`` ∪ ``tool`` if OCC's result has volume ``want`` (± ``tol``), else None; the inputs
+    are kept until the check has passed."""
     try:
-        out = occ.fillet(volumes, sorted(curves), [float(rho)], removeVolume=True)
-    except Exception as exc:  # OCC reports a failed fillet as a generic exception
-        raise MeshFailed(f"OpenCASCADE could not fillet the necks with mesh.neck_fillet = "
-                         f"{rho} R: {exc}", check="fillet") from exc
-    occ.synchronize()
-    if not out:
-        raise MeshFailed(f"OpenCASCADE returned nothing for the neck fillet of radius {rho} R",
-                         check="fillet")
-    return [(d, t) for d, t in out if d == 3]
+        out, _ = occ.fuse(obj, tool, removeObject=False, removeTool=False)
+    except Exception as exc:  # OCC failures surface as bare Exceptions
+        _log.info("rim fuse failed (%s)", exc)
+        return None
+    out = [dt for dt in out if dt[0] == 3]
+    got = sum(occ.getMass(*dt) for dt in out)
+    if abs(got - want) > tol:
+        _log.info("rim fuse gave volume %.9g, expected %.9g", got, want)
+        occ.remove([dt for dt in out if dt not in obj and dt not in tool], recursive=True)
+        return None
+    keep = set(out)
+    occ.remove([dt for dt in (*obj, *tool) if dt not in keep], recursive=True)
+    return out
+
+
+def add_ring(occ, ring) -> list[tuple[int, int]]:
+    """The ring solid of one rounded neck: its meridional profile (rim arc Yᵢ → Yⱼ, segments
+    Yⱼ → M → Yᵢ) revolved about the link axis."""
+    def pt(q):
+        return occ.addPoint(*map(float, ring.point(q[0], q[1])))
+
+    pF, pYi, pYj, pM = (pt(q) for q in (ring.centre, ring.y_i, ring.y_j, ring.m))
+    arc = occ.addCircleArc(pYi, pF, pYj)
+    loop = occ.addCurveLoop([arc, occ.addLine(pYj, pM), occ.addLine(pM, pYi)])
+    face = occ.addPlaneSurface([loop])
+    out = occ.revolve([(2, face)], *map(float, ring.origin), *map(float, ring.axis), 2 * math.pi)
+    return [dt for dt in out if dt[0] == 3]

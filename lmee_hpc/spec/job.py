@@ -264,8 +264,6 @@ class JobSpec(Strict):
             where = f"run {index + 1} of {len(combos)}" + (f" ({label})" if label else "")
             try:
                 scene = validate_scene(doc)
-                if scene.mesh.neck_fillet > 0.0:
-                    _check_fillets(scene)
             except SpecInvalid as exc:
                 errors.extend(f"{where}: {line}" for line in exc.message.splitlines())
                 if len(errors) >= _MAX_REPORTED_ERRORS:
@@ -372,23 +370,6 @@ def resolve_parameter(gcls: type[BaseModel], key: str, where: str) -> tuple[str,
 def param_name(path: tuple[str, ...]) -> str:
     """Flat name of a parameter in ``params``: bare for geometry, dotted otherwise."""
     return path[1] if path[0] == "geometry" else ".".join(path)
-
-
-def _check_fillets(scene: SceneSpec) -> None:
-    """Refuse at submit the neck fillets the mesher would refuse (pure geometry, no gmsh).
-
-    Raises:
-        SpecInvalid: naming ``mesh.neck_fillet`` and the link.
-    """
-    from ..errors import GeometryInvalid
-    from ..geometry import build_scene
-    from ..geometry.fillet import FilletUnsupported, check_fillets
-    try:
-        check_fillets(build_scene(scene.geometry), scene.mesh.symmetry, scene.mesh.neck_fillet)
-    except FilletUnsupported as exc:
-        raise SpecInvalid(f"mesh.neck_fillet: {exc}") from None
-    except GeometryInvalid:
-        pass  # the geometry itself is reported where it is built
 
 
 def _leaf(scene: SceneSpec, path: tuple[str, ...]) -> Any:

@@ -42,9 +42,11 @@ class _Geometry(Strict):
     radius: float = Field(1e-3, gt=0, description="droplet radius R, m")
     margin: float = Field(3.0, ge=0.5, le=50,
                           description="elastomer margin around the droplets on the lateral faces, in R")
-    a_min: float = Field(0.1, ge=0, lt=1,
+    a_min: float = Field(0.3, ge=0, lt=1,
                          description="smallest allowed neck radius between droplets that are not "
-                                     "linked by the family (near-tangent rule), in R")
+                                     "linked by the family (near-tangent rule), in R (default "
+                                     "0.3: the thinnest neck of the linear family at k = 1.9 is "
+                                     "0.312 R)")
     g_min: float = Field(0.1, ge=0, lt=1,
                          description="smallest allowed gap between droplets that are not linked "
                                      "by the family (near-tangent rule), in R")
@@ -238,23 +240,15 @@ class MeshOptions(Strict):
                                    description="element size at necks as a fraction of h (also "
                                                "capped at half the neck radius)")
     neck_fillet: float = Field(
-        0.0, ge=0, le=0.5,
-        description="radius ρ of a fillet rounding every neck edge, in R (0: the sharp union of "
-                    "spheres; > 0 replaces the re-entrant edge, on which the path otherwise loses "
-                    "stability at large stretch, by a smooth ring; the LM volume checks include "
-                    "the fillets)")
+        0.15, ge=0, le=0.5,
+        description="radius ρ of the rim that rounds every neck, in R (default 0.15; 0 keeps the "
+                    "sharp re-entrant edge of the union of spheres, whose answer depends on the "
+                    "cells at the edge and on which paths lose stability at large stretch). A "
+                    "neck whose rim of this radius cannot exist (it would bridge a gap or crowd "
+                    "another rim) gets a smaller one; the result lists every neck's ρ")
     symmetry: Literal["auto", "none"] = Field(
         "auto", description="'auto': mesh only the irreducible part of mirror-symmetric scenes")
     order: int = Field(1, ge=1, le=2, description="geometric order of the mesh (1: straight tets)")
-
-    @model_serializer(mode="wrap")
-    def _omit_sharp_necks(self, handler):
-        # Left out at its default (sharp necks), so the canonical JSON and the id of every run
-        # without fillets is what it was before this option existed.
-        d = handler(self)
-        if isinstance(d, dict) and d.get("neck_fillet") == 0.0:
-            d.pop("neck_fillet")
-        return d
 
 
 class SolverOptions(Strict):
