@@ -186,16 +186,16 @@ def test_output_dir_resolved_against_the_spec_folder(tmp_path):
     assert out == (tmp_path / "out" / "arrays").resolve()
 
 
-def test_neck_fillet_refused_at_submit_where_the_mesher_would_refuse_it():
-    """A steep sawtooth's end face cuts a fillet ring obliquely: the sweep point that asks for
-    it fails expansion, naming the field and the link; the sharp-neck point and a linear chain
-    with fillets are valid, and a run without fillets keeps its old id (the default is left
-    out of the canonical JSON)."""
+def test_rounded_necks_are_the_default_and_sharp_ones_are_asked_for():
+    """Every neck is rounded by default (mesh.neck_fillet = 0.15 R), in every family, steep
+    ones included (no refusal at submit: the mesher lowers a rim that cannot exist, neck by
+    neck); neck_fillet: 0 asks for the sharp union of spheres and is another run; a_min
+    defaults to 0.3 R."""
     job = J(geometry={"family": "sawtooth", "n": 2, "theta": 85.0},
-            sweep={"grid": {"mesh.neck_fillet": [0.0, 0.1]}})
-    with pytest.raises(SpecInvalid, match=r"run 2 of 2 \(mesh.neck_fillet=0.1\): mesh.neck_fillet: "
-                                          r"the fillet of the neck of droplets 0 and 1 crosses"):
-        job.expand()
-    ok = J(sweep={"grid": {"mesh.neck_fillet": [0.0, 0.15]}}).expand()
-    assert ok[0].run_id == J().expand()[0].run_id
-    assert "neck_fillet" not in ok[0].canonical and '"neck_fillet":0.15' in ok[1].canonical
+            sweep={"grid": {"mesh.neck_fillet": [0.0, 0.15]}})
+    sharp, rounded = job.expand()
+    assert sharp.scene.mesh.neck_fillet == 0.0 and rounded.scene.mesh.neck_fillet == 0.15
+    assert '"neck_fillet":0.15' in rounded.canonical and '"a_min":0.3' in rounded.canonical
+    assert sharp.run_id != rounded.run_id
+    default = J(geometry={"family": "sawtooth", "n": 2, "theta": 85.0}).expand()[0]
+    assert default.run_id == rounded.run_id
