@@ -317,47 +317,81 @@ def _mirror_partner(links: np.ndarray, centres: np.ndarray, mirror: tuple[str, .
     return out
 
 
-def _violations(rings: list[Ring], centres, radii, nbrs, tree, rmax: float, g_min: float
-                ) -> tuple[dict[int, str], set[int]]:
-    """Rings that cannot exist as planned, with the reason (module docstring), and the rings
-    that meet another rim; only the parts of a rim outside every other droplet (its exposed
-    samples) count."""
-    from scipy.spatial import cKDTree
+class _Checker:
+    """The rules of :func:`plan_rims` (module docstring), with each ring's samples and its
+    verdict against the droplets cached, so that after lowering a few rims only they are
+    looked at again. Only the parts of a rim outside every other droplet (its exposed samples)
+    count."""
 
-    bad: dict[int, str] = {}
-    meeting: set[int] = set()
-    live = [k for k, r in enumerate(rings) if r.rho > 0.0]
-    samples, exposed = {}, {}
-    for k in live:
-        ring = rings[k]
+    def __init__(self, centres, radii, nbrs, g_min: float):
+        from scipy.spatial import cKDTree
+
+        self.centres, self.radii, self.nbrs, self.g_min = centres, radii, nbrs, g_min
+        self.tree = cKDTree(centres)
+        self.rmax = float(radii.max())
+        self._own: dict[int, tuple] = {}  # id(ring) → (ring, exposed samples, verdict)
+
+    def _ring(self, ring: Ring):
+        hit = self._own.get(id(ring))
+        if hit is not None and hit[0] is ring:
+            return hit[1], hit[2]
+        centres, radii, g_min = self.centres, self.radii, self.g_min
         pts = ring.arc_points()
         c, rad = ring.extent
-        cand = [q for q in tree.query_ball_point(c, rad + rmax + g_min) if q not in (ring.i, ring.j)]
+        cand = [q for q in self.tree.query_ball_point(c, rad + self.rmax + g_min)
+                if q not in (ring.i, ring.j)]
         dist = (np.linalg.norm(pts[:, None, :] - centres[cand][None, :, :], axis=2)
                 - radii[cand][None, :]) if cand else np.zeros((len(pts), 0))
         inside = dist <= 0.0
-        samples[k], exposed[k] = pts, ~inside.any(axis=1)
+        exposed = ~inside.any(axis=1)
         # a rim must not reach a droplet that touches neither of its own: the parts of the rim
         # not buried in another droplet stay at least g_min from it
-        own = np.array([q in nbrs[ring.i] or q in nbrs[ring.j] for q in cand], dtype=bool)
+        own = np.array([q in self.nbrs[ring.i] or q in self.nbrs[ring.j] for q in cand],
+                       dtype=bool)
         others_in = inside.sum(axis=1)
+        verdict = None
         for col in np.flatnonzero(~own):
-            alone = exposed[k] | (inside[:, col] & (others_in == 1))
+            alone = exposed | (inside[:, col] & (others_in == 1))
             gap = float(dist[alone, col].min()) if alone.any() else math.inf
             if gap < g_min:
-                bad[k] = (f"its rim would come within {max(gap, 0.0):.3g} R of droplet "
-                          f"{cand[col]}, which it does not touch (g_min = {g_min:g} R)")
+                verdict = (f"its rim would come within {max(gap, 0.0):.3g} R of droplet "
+                           f"{cand[col]}, which it does not touch (g_min = {g_min:g} R)")
                 break
-    if len(live) > 1:
+        from scipy.spatial import cKDTree
+
+        keep = pts[exposed]
+        out = (keep, cKDTree(keep) if len(keep) else None)
+        self._own[id(ring)] = (ring, out, verdict)
+        return out, verdict
+
+    def __call__(self, rings: list[Ring], only: set[int] | None = None
+                 ) -> tuple[dict[int, str], set[int]]:
+        """(rings that cannot exist, with the reason; rings that meet another rim), looking
+        only at pairs that involve a ring of ``only`` (all when None)."""
+        from scipy.spatial import cKDTree
+
+        g_min, nbrs = self.g_min, self.nbrs
+        bad: dict[int, str] = {}
+        meeting: set[int] = set()
+        live = [k for k, r in enumerate(rings) if r.rho > 0.0]
+        exposed = {}
+        for k in live:
+            exposed[k], verdict = self._ring(rings[k])
+            if verdict is not None:
+                bad[k] = verdict
+        if len(live) < 2:
+            return bad, meeting
         balls = [rings[k].extent for k in live]
         cs = np.array([b[0] for b in balls])
         rs = np.array([b[1] for b in balls])
         for a_idx, b_idx in cKDTree(cs).query_pairs(2.0 * float(rs.max()) + g_min):
+            ka, kb = live[a_idx], live[b_idx]
+            if only is not None and ka not in only and kb not in only:
+                continue
             if np.linalg.norm(cs[a_idx] - cs[b_idx]) > rs[a_idx] + rs[b_idx] + g_min:
                 continue
-            ka, kb = live[a_idx], live[b_idx]
             ra, rb = rings[ka], rings[kb]
-            pa, pb = samples[ka][exposed[ka]], samples[kb][exposed[kb]]
+            (pa, ta), (pb, _) = exposed[ka], exposed[kb]
             if not len(pa) or not len(pb):
                 continue
             meet = bool(rb.added(pa).any() or ra.added(pb).any())
@@ -365,8 +399,8 @@ def _violations(rings: list[Ring], centres, radii, nbrs, tree, rmax: float, g_mi
                 meeting.update((ka, kb))
             shared = bool({ra.i, ra.j} & {rb.i, rb.j})
             related = shared or bool({rb.i, rb.j} & (nbrs[ra.i] | nbrs[ra.j]))
-            gap = float(cKDTree(pa).query(pb)[0].min())
             limit = RIM_BAND * g_min if shared else g_min
+            gap = math.inf if meet else float(ta.query(pb, distance_upper_bound=limit)[0].min())
             if meet and not related:
                 why = "its rim would meet the rim of droplets {} and {}, which it does not touch"
             elif not meet and gap < limit:
@@ -376,7 +410,7 @@ def _violations(rings: list[Ring], centres, radii, nbrs, tree, rmax: float, g_mi
                 continue
             bad.setdefault(ka, why.format(rb.i, rb.j))
             bad.setdefault(kb, why.format(ra.i, ra.j))
-    return bad, meeting
+        return bad, meeting
 
 
 def plan_rims(centres: np.ndarray, radii: np.ndarray, links: np.ndarray, rho: float,
@@ -399,24 +433,23 @@ def plan_rims(centres: np.ndarray, radii: np.ndarray, links: np.ndarray, rho: fl
     if rho <= 0.0 or not len(links):
         return [make_ring(i, j, centres[i], centres[j], radii[i], radii[j], 0.0)
                 for i, j in links]
-    n = len(radii)
-    nbrs = [set() for _ in range(n)]
+    nbrs = [set() for _ in range(len(radii))]
     for i, j in links:
         nbrs[i].add(int(j))
         nbrs[j].add(int(i))
     rhos = np.full(len(links), float(rho))
     reasons = [""] * len(links)
     partners = _mirror_partner(links, centres, mirror)
-    tree = cKDTree(centres)
-    rmax = float(radii.max())
+    check = _Checker(centres, radii, nbrs, g_min)
 
     def build(k: int) -> Ring:
         i, j = links[k]
         return make_ring(i, j, centres[i], centres[j], radii[i], radii[j], rhos[k], reasons[k])
 
     rings = [build(k) for k in range(len(links))]
+    changed: set[int] | None = None
     for _ in range(60):
-        bad, meeting = _violations(rings, centres, radii, nbrs, tree, rmax, g_min)
+        bad, _ = check(rings, changed)
         if not bad:
             break
         changed = set()
@@ -440,7 +473,7 @@ def plan_rims(centres: np.ndarray, radii: np.ndarray, links: np.ndarray, rho: fl
                         rhos[m] = low
                         reasons[m] = reasons[m] or f"ρ matched to its mirror image ({low:g} R)"
                         rings[m] = build(m)
-    _, meeting = _violations(rings, centres, radii, nbrs, tree, rmax, g_min)
+    _, meeting = check(rings)
     return [replace(r, meets=k in meeting) for k, r in enumerate(rings)]
 
 
