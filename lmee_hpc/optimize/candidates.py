@@ -15,7 +15,7 @@ from typing import Any
 
 from .. import RESULT_FORMAT_VERSION
 from ..errors import GeometryInvalid, SpecInvalid
-from ..spec.job import (RunPlan, _check_fillets, canonical_json, family_params, run_id_of,
+from ..spec.job import (RunPlan, canonical_json, family_params, run_id_of,
                         validate_scene)
 from .spec import OptimizeSpec
 
@@ -56,8 +56,6 @@ def check(spec: OptimizeSpec, values: dict[str, float]) -> Checked:
         doc[paths[key][0]][paths[key][1]] = v
     try:
         scene = validate_scene(doc)
-        if scene.mesh.neck_fillet > 0.0:
-            _check_fillets(scene)
     except SpecInvalid as exc:
         return Checked(values, None, f"spec: {exc.message.splitlines()[0]}")
     from ..geometry import build_scene

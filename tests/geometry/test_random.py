@@ -30,9 +30,9 @@ def _hash(c: np.ndarray) -> str:
 
 
 @pytest.mark.parametrize("kw,digest,count", [
-    (dict(seed=0), "8f710b429fcfcdab", 48),
-    (dict(seed=1, process="cherry_pit"), "e736602d6a7cb7b1", 47),
-    (dict(seed=2, radii={"law": "lognormal", "mean": 1.0, "cv": 0.3}), "9a123ef01aba122a", 41),
+    (dict(seed=0), "8326276cc1561c03", 48),
+    (dict(seed=1, process="cherry_pit"), "73556223c3e56cda", 47),
+    (dict(seed=2, radii={"law": "lognormal", "mean": 1.0, "cv": 0.3}), "21bfca8c584073b5", 41),
 ])
 def test_pinned_centres(kw, digest, count):
     p = place_droplets(RandomGeometry(**SMALL, **kw))

@@ -113,11 +113,12 @@ def test_horseshoe_near_tangent_pairs_adjusted_and_listed():
 
 
 def test_unlinked_pairs_of_custom_scenes_take_the_smaller_move():
-    """Custom scenes have no intended links: a 0.07R neck is joined to a_min, not separated."""
+    """Custom scenes have no intended links: a 0.07R neck is joined to a_min (0.3 R by
+    default), not separated."""
     d = 2 * math.sqrt(1 - 0.07 ** 2)
     s = build_scene(CustomGeometry(centres=[[0, 0, 0], [1.6, 0, 0], [1.6 + d, 0, 0]]))
     (a,) = s.adjusted
-    assert a.distance_after == pytest.approx(2 * math.sqrt(1 - 0.1 ** 2), abs=1e-6)
+    assert a.distance_after == pytest.approx(2 * math.sqrt(1 - 0.3 ** 2), abs=1e-6)
 
 
 def test_thin_intended_necks_are_not_adjusted():
@@ -131,7 +132,7 @@ def test_custom_thin_neck_is_adjusted():
     s = build_scene(CustomGeometry(centres=[(0, 0, 0), (1.99, 0, 0), (3.98, 0, 0)]))
     assert len(s.adjusted) == 2
     assert all(a.reason == "neck below a_min" for a in s.adjusted)
-    np.testing.assert_allclose(s.path.neck_radii, 0.1, atol=1e-6)
+    np.testing.assert_allclose(s.path.neck_radii, 0.3, atol=1e-6)
 
 
 def test_tetrahedral_gap_adjusted_and_symmetric():
