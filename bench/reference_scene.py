@@ -37,12 +37,13 @@ STAGES = ("geometry", "mesh", "forms", "assembly", "factorisation", "solve", "ex
           "io", "total")
 
 
-def scene_spec(h: float | None, steps: int, lambda_max: float, fillet: float = 0.0) -> SceneSpec:
+def scene_spec(h: float | None, steps: int, lambda_max: float, fillet: float | None = None
+               ) -> SceneSpec:
     data = {"geometry": {"family": "linear", "k": 1.7, "n": 4},
             "loading": {"lambda_max": lambda_max, "steps": steps}, "mesh": {}}
     if h is not None:
         data["mesh"]["h"] = h
-    if fillet:
+    if fillet is not None:
         data["mesh"]["neck_fillet"] = fillet
     return SceneSpec.model_validate(data)
 
@@ -111,9 +112,9 @@ def main(argv=None) -> int:
                     help="element size at the LM surface, in R (default: the spec default)")
     ap.add_argument("--steps", type=int, default=10, help="load steps (default 10)")
     ap.add_argument("--lambda-max", type=float, default=2.0, help="final stretch (default 2)")
-    ap.add_argument("--fillet", type=float, default=0.0,
-                    help="mesh.neck_fillet: radius of the rounded neck edges, in R (default 0: "
-                         "sharp necks)")
+    ap.add_argument("--fillet", type=float, default=None,
+                    help="mesh.neck_fillet: radius of the neck rims, in R (default: the spec default, "
+                         "0.15; 0 for sharp necks)")
     args = ap.parse_args(argv)
     comm = MPI.COMM_WORLD
     say = (lambda s: print(s, flush=True)) if comm.rank == 0 else (lambda s: None)

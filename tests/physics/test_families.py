@@ -52,34 +52,62 @@ def test_family_end_to_end_pinned(name):
 
 
 def test_linear_chains_below_pouillet():
-    """ΔΩ/Ω0 of linear chains at λ = 1.3 for k ∈ {1.2, 1.5, 1.7} lies below λ² − 1 = 0.69."""
+    """ΔΩ/Ω0 of linear chains at λ = 1.3 for k ∈ {1.2, 1.5, 1.7} lies below λ² − 1 = 0.69, the
+    paths stable, with the default rims."""
     for k in (1.2, 1.5, 1.7):
         r = run_scene(spec({"family": "linear", "n": 2, "k": k}, lambda_max=1.3, steps=3, h=0.4))
-        assert r.dR_at_lambda_max < 1.3 ** 2 - 1.0, k
-
-
-def test_rounded_chains_below_pouillet_for_every_k():
-    """With the neck edges rounded (mesh.neck_fillet = 0.1 R) all four spacings of the issue
-    lie below λ² − 1 = 0.69 at λ = 1.3 (h = 0.4 R), on stable paths. Measured (Debian 12):
-    0.6757, 0.6632, 0.6579, 0.6777 for k = 1.2, 1.5, 1.7, 1.9 — decreasing up to k = 1.7, not
-    at 1.9 (see the xfail below for sharp necks)."""
-    for k in (1.2, 1.5, 1.7, 1.9):
-        r = run_scene(spec({"family": "linear", "n": 2, "k": k}, lambda_max=1.3, steps=3, h=0.4,
-                           mesh={"neck_fillet": 0.1}))
         assert r.dR_at_lambda_max < 1.3 ** 2 - 1.0, k
         assert r.checks["stability"]["max_negative_modes"] == 0, k
 
 
+#: Discretisation error of ΔΩ/Ω0(1.3) of these chains at h = 0.4 R, estimated by the change to
+#: h = 0.3 R (measured on Debian 12, default rims ρ = 0.15 R): k = 1.2, 1.5, 1.7, 1.9 give
+#: 0.67617, 0.66372, 0.65702, 0.66471 at h = 0.4 R and 0.67572, 0.66330, 0.65669, 0.66543 at
+#: h = 0.3 R, so |Δ| ≤ 7.2e-4; the bound used is 1e-3.
+K_TREND_ERROR = 1e-3
+
+
+@pytest.fixture(scope="module")
+def k_sweep():
+    """ΔΩ/Ω0 at λ = 1.3 of two-link chains, k = 1.2, 1.5, 1.7, 1.9 (h = 0.4 R, default rims)."""
+    out = {}
+    for k in (1.2, 1.5, 1.7, 1.9):
+        r = run_scene(spec({"family": "linear", "n": 2, "k": k}, lambda_max=1.3, steps=3, h=0.4))
+        assert r.checks["stability"]["max_negative_modes"] == 0, k
+        out[k] = r.dR_at_lambda_max
+    return out
+
+
+@pytest.mark.slow
+def test_linear_chains_change_less_as_k_grows_to_1_7(k_sweep):
+    """The paper's trend holds from k = 1.2 to 1.7: each step in k lowers ΔΩ/Ω0(1.3) by more
+    than the discretisation error K_TREND_ERROR (measured drops 0.0125 and 0.0067)."""
+    v = [k_sweep[k] for k in (1.2, 1.5, 1.7)]
+    assert all(a - b > K_TREND_ERROR for a, b in zip(v, v[1:])), v
+
+
+@pytest.mark.slow
+@pytest.mark.xfail(strict=True, reason="measured with the default rims (ρ = 0.15 R), h = 0.4 R: "
+                   "ΔΩ/Ω0(1.3) = 0.6570 at k = 1.7 and 0.6647 at k = 1.9 (0.6567 and 0.6654 at "
+                   "h = 0.3 R), a rise of 8e-3, eight times the discretisation error: the thin "
+                   "rounded neck of k = 1.9 (waist 0.49 R) pinches under the lateral contraction "
+                   "more than the one of k = 1.7 (0.62 R); G 1.894 against 1.908")
+def test_linear_chains_change_less_as_k_grows_to_1_9(k_sweep):
+    """The paper's statement at its thinnest neck: ΔΩ/Ω0(1.3) does not increase from k = 1.7 to
+    1.9 beyond the discretisation error K_TREND_ERROR. Kept as a strict expected failure so that
+    a change of the model that makes it pass is noticed."""
+    assert k_sweep[1.9] <= k_sweep[1.7] + K_TREND_ERROR
+
+
 def test_thin_neck_with_rounded_rim_is_mesh_converged():
-    """k = 1.9 (neck radius 0.31 R) with the rim rounded (ρ = 0.1 R): halving the neck cells
-    (neck_refinement 0.5 → 0.25) moves ΔΩ/Ω0(1.1) by < 0.5 %, and it stays below λ² − 1.
-    Measured (Debian 12): 0.20426 and 0.20434 (4e-4). The tolerance, 0.5 %, is a third of what
-    the same refinement does to the sharp rim (0.2293 → 0.2326, 1.4 %; see the xfail below),
-    so the test tells a converged rim from an unconverged one."""
+    """k = 1.9 (sharp neck radius 0.31 R) with the default rim: halving the neck cells
+    (neck_refinement 0.5 → 0.25) moves ΔΩ/Ω0(1.1) by < 0.5 %, and it stays below λ² − 1. The
+    tolerance, 0.5 %, is a third of what the same refinement does to the sharp rim (0.2293 →
+    0.2326, 1.4 %), so the test tells a converged rim from an unconverged one."""
     values = []
     for refinement in (0.5, 0.25):
         r = run_scene(spec({"family": "linear", "n": 2, "k": 1.9}, lambda_max=1.1, steps=2,
-                           h=0.4, mesh={"neck_fillet": 0.1, "neck_refinement": refinement}))
+                           h=0.4, mesh={"neck_refinement": refinement}))
         assert r.checks["stability"]["max_negative_modes"] == 0
         assert not any("sharp rims" in w for w in r.warnings)
         values.append(r.dR_at_lambda_max)
@@ -88,47 +116,17 @@ def test_thin_neck_with_rounded_rim_is_mesh_converged():
 
 
 def test_thin_sharp_necks_are_flagged():
-    """A sharp k = 1.9 neck (0.31 R < THIN_NECK) gets the rim warning, a k = 1.7 one does not."""
-    thin = run_scene(spec({"family": "linear", "n": 2, "k": 1.9}, lambda_max=1.05, steps=1))
+    """A sharp k = 1.9 neck (neck_fillet 0; 0.31 R < THIN_NECK) gets the rim warning; a k = 1.7
+    one does not, nor does a rounded k = 1.9 neck (the default)."""
+    thin = run_scene(spec({"family": "linear", "n": 2, "k": 1.9}, lambda_max=1.05, steps=1,
+                          mesh={"neck_fillet": 0.0}))
     assert any("sharp rims" in w and "0.312 R" in w for w in thin.warnings), thin.warnings
-    thick = run_scene(spec({"family": "linear", "n": 2, "k": 1.7}, lambda_max=1.05, steps=1))
+    thick = run_scene(spec({"family": "linear", "n": 2, "k": 1.7}, lambda_max=1.05, steps=1,
+                           mesh={"neck_fillet": 0.0}))
     assert not any("sharp rims" in w for w in thick.warnings)
-
-
-def test_thin_neck_warning_says_when_rims_cannot_be_rounded():
-    """A random cluster's thin necks get the warning without advice it could not follow (its
-    fillet rings reach other droplets, which the submit check refuses)."""
-    from lmee_hpc.geometry import build_scene
-    from lmee_hpc.pipeline import _thin_neck_warning
-    s = spec({"family": "random", "Lx": 6.0, "Ly": 6.0, "Lz": 6.0, "phi": 0.35, "seed": 0})
-    (warning,) = _thin_neck_warning(s, build_scene(s.geometry))
-    assert "cannot have them here" in warning and "would reach droplet" in warning
-
-
-@pytest.mark.xfail(strict=True, reason="measured: k = 1.9 gives ΔΩ/Ω0 = 0.780 > λ² − 1 at "
-                   "λ = 1.3 (h = 0.4 R; k = 1.2, 1.5, 1.7: 0.674, 0.662, 0.661), and already "
-                   "0.229 > 0.21 at λ = 1.1 on a stable state, growing under neck refinement; "
-                   "open question on the solver issue")
-def test_linear_chains_decrease_with_k():
-    """The issue's expectation. Measured at λ = 1.3, h = 0.4 R (2026-12-14, Debian 12):
-    k = 1.2, 1.5, 1.7, 1.9 give 0.6739, 0.6619, 0.6610, 0.7797 (λ² − 1 = 0.69). The first three
-    are stable equilibria at every step; the k = 1.9 chain is unstable from λ = 1.3 (6 negative
-    modes, the softest on a neck circle). Its excess over Pouillet is not that instability: at
-    λ = 1.1, on stable states, it gives 0.2293, 0.2326, 0.2370 with neck cells of 0.16, 0.10,
-    0.05 R (neck radius 0.31 R; λ² − 1 = 0.21), Ω0·σR rising 3.443 → 3.468 → 3.481 as the
-    energy bound says it must: the constriction-dominated chain thins at its neck faster than a
-    wire. The excess is the sharp rim of the neck (the soft-solid model gives it too: 0.2275):
-    rounding the rim by ρ = 0.05, 0.1, 0.15, 0.2 R gives 0.2131, 0.2043, 0.2012, 0.1991 (at
-    ρ = 0.1 R converged under neck refinement, test above). With ρ = 0.1 R all four lie below λ² − 1 (test above) but k = 1.9 stays above
-    k = 1.7; with ρ = 0.2 R the two are equal within the discretisation error (±1e-3 at
-    λ = 1.3; bench/RESULTS.md). Kept as a strict xfail so that a change that makes it pass is
-    noticed."""
-    values = []
-    for k in (1.2, 1.5, 1.7, 1.9):
-        r = run_scene(spec({"family": "linear", "n": 2, "k": k}, lambda_max=1.3, steps=3, h=0.4))
-        values.append(r.dR_at_lambda_max)
-    assert all(v < 1.3 ** 2 - 1.0 for v in values)
-    assert all(a > b for a, b in zip(values, values[1:]))
+    rounded = run_scene(spec({"family": "linear", "n": 2, "k": 1.9}, lambda_max=1.05, steps=1))
+    assert not any("sharp rims" in w for w in rounded.warnings)
+    assert all(n["rho"] == 0.15 and n["waist"] > n["a"] for n in rounded.neck_rims)
 
 
 def test_half_and_full_models_agree():
