@@ -60,6 +60,7 @@ the rule agrees with the closed form :func:`ring_closed_form` to ~1e-13.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass, replace
 
@@ -481,9 +482,13 @@ def plan_rims(centres: np.ndarray, radii: np.ndarray, links: np.ndarray, rho: fl
 # Volume
 
 
+@functools.lru_cache(maxsize=None)
 def _gauss(n: int) -> tuple[np.ndarray, np.ndarray]:
+    """Gauss–Legendre nodes and weights on [0, 1] (cached; the arrays are read-only)."""
     x, w = np.polynomial.legendre.leggauss(n)
-    return 0.5 * (x + 1.0), 0.5 * w
+    x, w = 0.5 * (x + 1.0), 0.5 * w
+    x.flags.writeable = w.flags.writeable = False
+    return x, w
 
 
 def _nodes(ring: Ring, n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -593,17 +598,25 @@ def _taken_fraction(ring: Ring, s, r, near_rings: list[Ring], others, centres, r
         if not len(idx):
             continue
         mid = np.arctan2(B, A)
-        before = near_rings[:m]
+        # Only what reaches e's ball can hold a point of e: the droplets and earlier rings
+        # that do not are left out of the indicator (exact, and the cost of many-ring scenes).
+        before = [p for p in near_rings[:m]
+                  if np.linalg.norm(p.extent[0] - cb) < p.extent[1] + rb]
+        near_e = [q for q in others if np.linalg.norm(centres[q] - cb) < rb + radii[q]]
 
-        def indicator(nodes, phi, ring_e=ring_e, before=before):
+        def indicator(nodes, phi, ring_e=ring_e, before=before, near_e=near_e):
             P = ring.point(s[nodes], r[nodes], phi)
             ok = ring_e.added(P)
-            ok &= np.all((P >= lo) & (P <= hi), axis=-1)
-            for q in others:
-                ok &= np.einsum("...k,...k->...", P - centres[q], P - centres[q]) >= radii[q] ** 2
+            sel = np.flatnonzero(ok.ravel())  # the other tests only where e holds the point
+            Q = P.reshape(-1, 3)[sel]
+            keep = np.all((Q >= lo) & (Q <= hi), axis=-1)
+            for q in near_e:
+                keep &= np.einsum("ik,ik->i", Q - centres[q], Q - centres[q]) >= radii[q] ** 2
             for prev in before:
-                ok &= ~prev.added(P)
-            return ok
+                keep &= ~prev.added(Q)
+            flat = ok.ravel()
+            flat[sel[~keep]] = False
+            return flat.reshape(ok.shape)
 
         for sign in (1.0, -1.0):
             a0 = mid[idx] + sign * w0[idx]
@@ -637,8 +650,8 @@ def _ring_volume(ring: Ring, earlier: list[Ring], centres, radii, lo, hi, n: int
     return float(np.sum(w * free))
 
 
-def ring_gain(ring: Ring, earlier: list[Ring], centres, radii, lo, hi, n: int = 16,
-              n_phi: int = 64) -> tuple[float, float]:
+def ring_gain(ring: Ring, earlier: list[Ring], centres, radii, lo, hi, n: int = 8,
+              n_phi: int = 32) -> tuple[float, float]:
     """Volume ``ring`` adds to the clipped union of spheres and the ``earlier`` rings, R³, and
     its error estimate (module docstring)."""
     centres = np.asarray(centres, float).reshape(-1, 3)
@@ -649,7 +662,7 @@ def ring_gain(ring: Ring, earlier: list[Ring], centres, radii, lo, hi, n: int = 
 
 
 def rims_volume(rings: list[Ring], centres: np.ndarray, radii: np.ndarray, lo, hi,
-                n: int = 16, n_phi: int = 64) -> tuple[np.ndarray, float]:
+                n: int = 8, n_phi: int = 32) -> tuple[np.ndarray, float]:
     """Volume each ring adds to the union of spheres clipped to the box [lo, hi], R³.
 
     Ring m counts what lies inside the box, outside every droplet and outside rings 0…m − 1

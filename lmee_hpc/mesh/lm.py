@@ -378,6 +378,15 @@ def add_rims(occ, dimtags: list[tuple[int, int]], rings: list, expected: float, 
 
     if not rings:
         return dimtags, []
+    known: dict = {}
+    plain_gain = gain
+
+    def gain(ring, earlier):  # the fallback asks again for what the one fuse already knew
+        key = (id(ring), tuple(map(id, earlier)))
+        if key not in known:
+            known[key] = (plain_gain(ring, earlier), ring, list(earlier))  # keeps the ids alive
+        return known[key][0]
+
     total, err, allow = 0.0, 0.0, 0.0
     for m, ring in enumerate(rings):
         g, e = gain(ring, rings[:m])

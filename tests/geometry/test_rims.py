@@ -62,14 +62,17 @@ def test_rim_crosses_each_sphere_at_the_rim_angle():
 def test_quadrature_reproduces_the_closed_form(k, rj):
     """One ring alone (no other droplet, no box face): the Gauss rule of rims_volume against the
     closed form π∫(r_arc² − r_union²) ds, to 1e-11 relative (the integrand is smooth on each half
-    of the added region; measured ≤ 1e-14), and the same from either end of the link."""
+    of the added region; measured ≤ 1e-14); the stated error (the rule at two orders) covers the
+    true one and is below 1e-8 relative (measured ≤ 1.3e-9, at k = 1.99); and the same from either
+    end of the link."""
     c, r = _two(k, rj, direction=(0.3, -0.5, 0.8))
     ring = make_ring(0, 1, c[0], c[1], r[0], r[1], 0.15)
     gains, err = rims_volume([ring], c, r, BIG_LO, BIG_HI)
     exact = ring_closed_form(ring)
     assert exact > 0.0
     assert gains[0] == pytest.approx(exact, rel=1e-11)
-    assert err < 1e-12 * exact
+    assert abs(gains[0] - exact) <= err + 1e-12 * exact  # round-off of tiny rings
+    assert err < 1e-8 * exact
     back = make_ring(1, 0, c[1], c[0], r[1], r[0], 0.15)
     assert ring_closed_form(back) == pytest.approx(exact, rel=1e-11)
 

@@ -89,14 +89,17 @@ def test_c5_cylinder_resistance_and_constriction():
     """C5: Ω0 of a straight cylinder is L/(σπr²) (within the 2 % the meshed polygonal section
     loses at h = 0.15 R, r = 0.5 R); as two half-spheres approach tangency (k = 1.95 → 1.99) the
     resistance grows like the Holm constriction 1/(2σa): the change in Ω matches the change in
-    1/(2σa) within 5 % (the bodies' share changes little)."""
+    1/(2σa) within 5 % (the bodies' share changes little). The Holm law is that of a sharp
+    contact, so these necks keep the sharp union of spheres (``neck_fillet: 0``): a rim of
+    0.15 R would widen a 0.1 R neck into a different constriction."""
     r = run_scene(spec({"family": "cylinder", "r": 0.5, "length": 3.0}, lambda_max=1.0, h=0.15))
     exact = 3.0 / (math.pi * 0.25)
     assert r.omega0_dimless == pytest.approx(exact, rel=0.02)
     assert r.dofs["mechanics"] == 0  # λ_max = 1: no mechanics at all
     omegas, holm = [], []
     for k in (1.95, 1.99):
-        res = run_scene(spec({"family": "linear", "n": 1, "k": k}, lambda_max=1.0, h=0.4))
+        res = run_scene(spec({"family": "linear", "n": 1, "k": k}, lambda_max=1.0, h=0.4,
+                             mesh={"neck_fillet": 0.0}))
         omegas.append(res.omega0_dimless)
         holm.append(1.0 / (2.0 * math.sqrt(1.0 - k * k / 4.0)))
     assert (omegas[1] - omegas[0]) / (holm[1] - holm[0]) == pytest.approx(1.0, abs=0.05)

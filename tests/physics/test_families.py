@@ -9,18 +9,19 @@ from lmee_hpc.pipeline import run_scene
 
 from .scenes import spec
 
-#: Pinned on Debian 12 (gmsh 4.8, DOLFINx 0.5.2), h = 0.6 R, λ_max = 1.2 in 2 steps. Tolerance 5 %:
+#: Pinned on Debian 12 (gmsh 4.8, DOLFINx 0.5.2), default rims (ρ = 0.15 R), h = 0.6 R,
+#: λ_max = 1.2 in 2 steps. Tolerance 5 %:
 #: Debian 13's gmsh makes a different mesh of the same CAD, and at h = 0.6 R the discretisation
 #: error of Ω0 is a few per cent (C7); ΔΩ/Ω0 is a ratio and varies less.
 PINNED = {
-    "linear": ({"family": "linear", "n": 2}, 1.924372, [0.20176, 0.42358]),
-    "sawtooth": ({"family": "sawtooth", "n": 2}, 1.690023, [0.160323, 0.311217]),
-    "rectangular": ({"family": "rectangular", "m": 1, "p": 1}, 1.554788, [0.190854, 0.398986]),
-    "diamond": ({"family": "diamond", "n": 1}, 0.881847, [0.176037, 0.35483]),
-    "tetrahedral": ({"family": "tetrahedral", "n": 1}, 0.672171, [0.198728, 0.411432]),
-    "pentahedral": ({"family": "pentahedral", "n": 1}, 0.580529, [0.222597, 0.46893]),
+    "linear": ({"family": "linear", "n": 2}, 1.737051, [0.19941, 0.41818]),
+    "sawtooth": ({"family": "sawtooth", "n": 2}, 1.489877, [0.165158, 0.326707]),
+    "rectangular": ({"family": "rectangular", "m": 1, "p": 1}, 1.393268, [0.187274, 0.390729]),
+    "diamond": ({"family": "diamond", "n": 1}, 0.78387, [0.182851, 0.372859]),
+    "tetrahedral": ({"family": "tetrahedral", "n": 1}, 0.598563, [0.202905, 0.421941]),
+    "pentahedral": ({"family": "pentahedral", "n": 1}, 0.528849, [0.219387, 0.461601]),
     "custom": ({"family": "custom", "centres": [[0, 0, 0], [1.6, 0.5, 0], [3.2, 0, 0]]},
-               1.793418, [0.187234, 0.383993]),
+               1.633138, [0.187615, 0.387686]),
 }
 
 
@@ -28,7 +29,7 @@ PINNED = {
 #: 2.1 R by the near-tangent rule), pinned the same way but to λ = 1.1 in one step: its second
 #: step to 1.2 needs two cut-backs and ~40 Newton iterations (~5 min at h = 0.6 R).
 HORSESHOE = ({"family": "horseshoe", "k1": 1.7, "k2": 1.7, "theta1": 90.0, "theta2": 80.0},
-             4.693794, [0.061655])
+             4.21139, [0.061285])
 
 
 @pytest.mark.slow

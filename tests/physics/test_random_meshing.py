@@ -95,10 +95,12 @@ def test_fuse_with_a_separate_droplet_in_the_batch_counts_it_once():
 @pytest.mark.slow
 @pytest.mark.mpi
 def test_random_cluster_meshes_with_every_check():
-    """L = 9 R, φ = 0.35, seed 0: 58 backbone droplets in 2 clusters of 30 and 28. build_mesh
-    raises on any failed check (CAD fragments fill the box; LM CAD volume = analytic union to
-    1e-5; one LM volume per cluster; meshed volumes fill the box; meshed LM within h² of the
-    union); here the figures are checked once more."""
+    """L = 9 R, φ = 0.35, seed 0 (a_min = 0.3 R): 66 backbone droplets in one cluster, sharp
+    necks (the union of spheres has an exact volume, so the CAD check is tight; the rounded
+    random cluster is meshed in tests/physics/test_rims.py). build_mesh raises on any failed
+    check (CAD fragments fill the box; LM CAD volume = analytic union to 1e-5; one LM volume per
+    cluster; meshed volumes fill the box; meshed LM within h² of the union); here the figures
+    are checked once more."""
     from lmee_hpc.geometry import build_scene
     from lmee_hpc.mesh import build_mesh
     from lmee_hpc.mesh.build import _clusters
@@ -106,12 +108,12 @@ def test_random_cluster_meshes_with_every_check():
     from lmee_hpc.spec.scene import MeshOptions
 
     scene = build_scene(RandomGeometry(Lx=9, Ly=9, Lz=9, phi=0.35, seed=0, margin=1.0))
-    assert scene.n_droplets == 58
-    opts = MeshOptions(h=0.6, h_far=1.5)
+    assert scene.n_droplets == 66
+    opts = MeshOptions(h=0.6, h_far=1.5, neck_fillet=0.0)
     ms = build_mesh(scene, opts, MPI.COMM_WORLD)
     v = ms.volumes
     assert abs(v["lm_cad"] - v["lm_exact"]) <= 1e-7 * v["lm_exact"]
-    assert len(ms.lm_clusters) == len(_clusters(scene)) == 2
+    assert len(ms.lm_clusters) == len(_clusters(scene)) == 1
     assert v["lm_mesh_rel_error"] <= opts.h ** 2
     assert ms.info["fuse_retries"] == 0 and ms.info["rotated_spheres"] > 0
     assert set(ms.stages) >= {"fuse", "clip_fragment", "generate", "distribute"}

@@ -22,7 +22,8 @@ from mpi4py import MPI
 pytestmark = [pytest.mark.filterwarnings("ignore::DeprecationWarning"), pytest.mark.slow]
 
 
-def stress_ratio(geometry: dict, lams=(1.2, 1.4), h=0.6, h_far=1.5, comm=MPI.COMM_WORLD):
+def stress_ratio(geometry: dict, lams=(1.2, 1.4), h=0.6, h_far=1.5, comm=MPI.COMM_WORLD,
+                 neck_fillet=0.0):
     """(φ_mesh, [P/(μ(λ − λ⁻²)) at each λ], droplets) of a non-percolating random scene."""
     from lmee_hpc.geometry import build_scene
     from lmee_hpc.mesh import build_mesh
@@ -34,7 +35,7 @@ def stress_ratio(geometry: dict, lams=(1.2, 1.4), h=0.6, h_far=1.5, comm=MPI.COM
     g = RandomGeometry.model_validate({"mechanics_droplets": "all", "margin": 0.5, **geometry})
     scene = build_scene(g)
     assert not scene.percolates, "C4 needs a sample that does not percolate: pick another seed"
-    ms = build_mesh(scene, MeshOptions(h=h, h_far=h_far), comm)
+    ms = build_mesh(scene, MeshOptions(h=h, h_far=h_far, neck_fillet=neck_fillet), comm)
     phi_mesh = ms.volumes["lm_mesh"] / ms.volumes["box"]
     area = float(np.prod((ms.box_hi - ms.box_lo)[1:]))
     mech = Mechanics(ms, linear_solver="direct")

@@ -38,8 +38,11 @@ def test_thin_neck_chain_loses_stability_at_its_neck_edge():
     lie on one of the two neck circles (distance below 0.1 R) and most of it at the necks
     (≥ 80 % of Σ|z|² within 0.25 R of a neck circle; the two necks are alike, so the mode may
     be shared between them, as on Debian 13's mesh). A wrong constraint projection or a lost
-    MPI reduction would put the peak elsewhere or spread the mode over the chain."""
-    r = run_scene(spec({"family": "linear", "k": 1.9, "n": 2}, lambda_max=1.4, steps=4))
+    MPI reduction would put the peak elsewhere or spread the mode over the chain. Sharp necks
+    (``neck_fillet: 0``): the instability is that of the sharp rim (with the default rims the
+    same chain stays stable, tests/physics/test_rims.py)."""
+    r = run_scene(spec({"family": "linear", "k": 1.9, "n": 2}, lambda_max=1.4, steps=4,
+                       mesh={"neck_fillet": 0.0}))
     st = r.checks["stability"]
     assert st["first_unstable_lambda"] is not None and st["max_negative_modes"] >= 1
     mode = st["softest_mode"]
