@@ -44,8 +44,12 @@ def test_horseshoe_end_to_end_pinned():
 
 @pytest.mark.parametrize("name", sorted(PINNED))
 def test_family_end_to_end_pinned(name):
+    """Every family with the default rims: each neck keeps ρ = 0.15 R (none of these scenes has
+    a rim that must be lowered), the CAD volume check of build_mesh passed (else MESH_FAILED),
+    and Ω0 and ΔΩ/Ω0 are those pinned."""
     geometry, omega0, dR = PINNED[name]
     r = run_scene(spec(geometry))
+    assert r.neck_rims and all(n["rho"] == 0.15 for n in r.neck_rims)
     assert r.omega0_dimless == pytest.approx(omega0, rel=0.05)
     assert [s.dR for s in r.steps] == pytest.approx(dR, rel=0.05)
     assert r.family == name and r.gamma_path is not None and r.tortuosity >= 1.0 - 1e-12

@@ -65,6 +65,10 @@ def test_c4_random_composite_stiffness(phi, L):
     cross-section, and a parallel-layer estimate of that alone gives +1.5 %; the frictionless grips are mirror
     planes and cost nothing); and h = 0.6 R is coarse (the mesh part was measured as +0.5 %
     from h = 0.35 to 0.5 R on a 6 R cube at φ = 0.1). bench/c4_stiffness.py does larger samples.
+    The five necks of the φ = 0.2 sample are kept sharp (``neck_fillet: 0``): the reference is a
+    composite of liquid inclusions whatever their neck shape, and with the default rims of
+    0.15 R, four times thinner than these h = 0.6 R cells, the sample folded at λ = 1.208
+    (ELEMENT_INVERTED, measured on Debian 12): the rims need cells of their own size.
     """
     phi_mesh, ratios, n = stress_ratio({"Lx": L, "Ly": L, "Lz": L, "phi": phi, "seed": 0})
     expect = (1.0 - phi_mesh) ** (5.0 / 3.0)

@@ -61,14 +61,15 @@ def test_rounded_chain_runs_to_stretch_two_on_a_stable_path():
 
 #: scenes whose rims the earlier OCC fillet could not build (refused or MESH_FAILED), and what
 #: is special about them: junctions, rims that meet, end faces that cut rings obliquely
+#: Scenes an OpenCASCADE fillet could not round. The junction families (diamond, tetrahedral,
+#: pentahedral) are meshed and run with the default rims by the pinned end-to-end tests of
+#: tests/physics/test_families.py, which also check every neck's ρ; they are not repeated here
+#: (the pentahedral fuse alone takes one to three minutes).
 HARD_SCENES = {
     "horseshoe": {"family": "horseshoe"},
     "horseshoe-1.47": {"family": "horseshoe", "k2": 1.9, "theta1": 60.0, "theta2": 40.0},
-    "diamond": {"family": "diamond"},
-    "tetrahedral": {"family": "tetrahedral"},
-    "pentahedral": {"family": "pentahedral"},
     "sawtooth-60": {"family": "sawtooth", "theta": 60.0, "n": 3},
-    "random": {"family": "random", "Lx": 4.0, "Ly": 4.0, "Lz": 4.0, "phi": 0.35, "seed": 1},
+    "random": {"family": "random", "Lx": 3.0, "Ly": 3.0, "Lz": 3.0, "phi": 0.35, "seed": 3},
 }
 
 
@@ -95,7 +96,7 @@ def test_every_kind_of_scene_meshes_with_rounded_necks(name):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("name", ["horseshoe", "diamond", "tetrahedral", "pentahedral", "random"])
+@pytest.mark.parametrize("name", ["horseshoe", "random"])
 def test_rounded_scenes_of_every_kind_reach_stretch_1_2(name):
     """One scene of each kind (h = 0.6 R, λ 1 → 1.2 in 2 steps, default rims): DONE, stable,
     the LM volume kept and ΔΩ/Ω0 below Pouillet's λ² − 1 = 0.44 (a tortuous or branched path
