@@ -11,7 +11,7 @@ import math
 import pytest
 import yaml
 
-from lmee_hpc.report.accuracy import richardson
+from lmee_hpc.errorest import richardson
 from svc import lmee
 
 # ---------------------------------------------------------------------------------------------

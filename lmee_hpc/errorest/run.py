@@ -34,11 +34,11 @@ import math
 import time
 from typing import TYPE_CHECKING, Any, Callable, Sequence
 
-from .report.accuracy import Richardson, richardson
+from .extrapolation import Richardson, richardson
 
 if TYPE_CHECKING:  # pragma: no cover
-    from .result import RunResult
-    from .spec.scene import SceneSpec
+    from ..result import RunResult
+    from ..spec.scene import SceneSpec
 
 #: Order assumed by every two-level estimate. The resistance is computed from P2 potentials on a
 #: straight-sided (P1) tetrahedral geometry: the potential's own energy error is O(h⁴), but the
@@ -149,7 +149,7 @@ def two_level(spec: "SceneSpec", scene, comm, result: "RunResult",
         result: the fine run's result (modified in place and returned).
         solve: ``solve_scene(spec, scene, comm, timings=...)`` of the pipeline.
     """
-    from .errors import Cancelled, LmeeError
+    from ..errors import Cancelled, LmeeError
 
     if getattr(spec.outputs, "error_estimate", "none") != "two_level":
         return result
@@ -164,7 +164,7 @@ def two_level(spec: "SceneSpec", scene, comm, result: "RunResult",
     extra: dict[str, Any] = {"h_far": [mesh.h_far, coarse_mesh.h_far]}
     try:
         if remaining is not None and remaining <= 0:
-            from .errors import RunTimeout
+            from ..errors import RunTimeout
             raise RunTimeout("no time left in solver.timeout_s for the coarse solve")
         coarse_spec = spec.model_copy(update={
             "mesh": coarse_mesh,
@@ -213,3 +213,7 @@ def _add_time(result: "RunResult", seconds: float) -> None:
     result.timings["error_estimate"] = seconds
     result.timings["total"] = result.timings.get("total", result.wall_time_s) + seconds
     result.wall_time_s = result.timings["total"]
+
+
+__all__ = ["COARSEN", "FORMAL_ORDER", "METHOD_WIDTH", "detail", "estimate", "method_label",
+           "quantity", "two_level", "two_level_method"]
