@@ -125,10 +125,10 @@ def create_submesh(mesh, dim: int, entities: np.ndarray):
 
 
 def _submesh_from_cells(mesh, cells: np.ndarray):
-    """Affine-simplex submesh of the owned ``cells`` through ``create_mesh`` (0.5 only).
+    """Submesh of the owned ``cells`` through ``create_mesh`` (0.5 only).
 
-    Every rank passes its owned cells (as global vertex numbers, in the parent's vertex order)
-    and its owned vertices' coordinates. The partitioner keeps each cell on the rank that passed
+    Every rank passes its owned cells (as global geometry-node numbers, in the parent's node
+    order: straight or curved cells alike) and its owned nodes' coordinates. The partitioner keeps each cell on the rank that passed
     it, so the parent of every submesh cell is local, and names as ghost destinations the ranks
     owning a selected facet neighbour: 0.5's ``create_mesh`` finds the vertices shared between
     ranks through those ghosts (without them every rank would get its own copy of its boundary
@@ -152,20 +152,19 @@ def _submesh_from_cells(mesh, cells: np.ndarray):
     owned = np.flatnonzero(selected[:n_owned]).astype(np.int32)
     targets = _ghost_targets(mesh, selected, owned)
 
-    mesh.topology.create_connectivity(tdim, 0)
-    c2v = mesh.topology.connectivity(tdim, 0).array.reshape(n_owned + n_ghost, -1)
-    nodes = geometry_nodes(mesh)  # affine geometry: node k of a cell is its vertex k
-    vertices = mesh.topology.index_map(0)
-    x = np.empty((vertices.size_local + vertices.num_ghosts, 3))
-    x[c2v.ravel()] = mesh.geometry.x[nodes.ravel()]
+    # Cells as global geometry-node numbers (the parent's node order, so a P2 geometry keeps
+    # its edge nodes); each rank passes the coordinates of the nodes it owns.
+    nodes = geometry_nodes(mesh)
+    node_map = mesh.geometry.index_map()
     # (a rank may own no selected cell: the shape must not be inferred from an empty array)
-    global_cells = vertices.local_to_global(c2v[owned].ravel()).reshape(len(owned), c2v.shape[1])
+    global_cells = node_map.local_to_global(nodes[owned].ravel()).reshape(len(owned), nodes.shape[1])
+    x = mesh.geometry.x[:node_map.size_local]
 
     def keep_local(_comm, _nparts, _tdim, _cells, _ghost_mode):
         return targets
 
     domain = ufl.Mesh(mesh.ufl_domain().ufl_coordinate_element())
-    sub = create_mesh(comm, global_cells.astype(np.int64), x[:vertices.size_local], domain,
+    sub = create_mesh(comm, global_cells.astype(np.int64), x, domain,
                       ghost_mode=GhostMode.none, partitioner=keep_local)
     first = comm.exscan(len(owned)) or 0
     inputs = np.asarray(sub.topology.original_cell_index, dtype=np.int64) - first
