@@ -32,6 +32,7 @@ from ..geometry.scene import Scene
 from ..spec.scene import MeshOptions
 from . import tags as T
 from .lm import CLEARANCE_OK, SEAM_OK, add_rims, fuse_cluster, sphere_frames
+from .refine import refine
 
 #: relative tolerance of the CAD volume checks (OCC's mass properties are accurate to ~1e-9).
 CAD_VOLUME_RTOL = 1e-6
@@ -281,10 +282,11 @@ def _build_model(gmsh, scene: Scene, opts: MeshOptions, lo, hi, rings: list, sta
     stages["checks"] = t3 - t2
     gmsh.option.setNumber("Mesh.Algorithm", 6)
     gmsh.option.setNumber("Mesh.Algorithm3D", 1)
-    gmsh.option.setNumber("Mesh.ElementOrder", opts.order)
+    gmsh.option.setNumber("Mesh.ElementOrder", 1 if opts.refine else opts.order)
     gmsh.option.setNumber("Mesh.Optimize", 1)
     try:
         gmsh.model.mesh.generate(3)
+        refine(gmsh, opts.refine, opts.order)
     except Exception as exc:  # gmsh raises a bare Exception with its log line
         raise MeshFailed(f"gmsh could not mesh the scene: {exc}", check="generate") from exc
     stages["generate"] = time.perf_counter() - t3
