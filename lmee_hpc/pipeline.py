@@ -35,6 +35,10 @@ from .spec.scene import SceneSpec
 #: constant, so ∫(J − 1) = 0 up to the Newton tolerance).
 LM_VOLUME_TOL = 1e-6
 
+#: The dual bound may sit below the primal value by this much (relative) only: the two are
+#: equal for an exact discrete field (a straight prism) up to the solvers' tolerances.
+BOUND_RTOL = 1e-8
+
 #: Necks thinner than this (radius in R) with sharp rims get a warning: their ΔΩ/Ω0 is set by
 #: the rim. Measured on two-droplet chains at λ = 1.1: a fillet of 0.1 R moves k = 1.7
 #: (a = 0.53 R) by 0.4 % and k = 1.9 (a = 0.31 R) by 12 %, and there the sharp value rises
@@ -44,18 +48,30 @@ THIN_NECK = 0.4
 _log = logging.getLogger("lmee_hpc.pipeline")
 
 
+def gauge_weights(lams) -> np.ndarray | None:
+    """Weights w of G = Σ w_i ΔΩ/Ω0(λ_i) over the first ≤ 3 steps (λ_i ≠ 1); None: no step.
+
+    The least-squares slope at λ = 1 of ΔΩ/Ω0 ≈ G(λ−1) + c(λ−1)² is linear in the data: w is the
+    first row of the pseudo-inverse of [x, x²], x = λ − 1 (1/x for a single step: the secant).
+    """
+    x = np.array([l - 1.0 for l in lams if abs(l - 1.0) > 0][:3])
+    if len(x) == 0:
+        return None
+    if len(x) == 1:
+        return np.array([1.0 / x[0]])
+    return np.linalg.pinv(np.vstack([x, x * x]).T)[0]
+
+
 def gauge_factor(lams, dRs) -> tuple[float | None, str]:
     """Slope at λ = 1 of the quadratic through the origin fitted to the first ≤ 3 points."""
-    pts = [(l - 1.0, d) for l, d in zip(lams, dRs) if abs(l - 1.0) > 0][:3]
-    if not pts:
+    pts = [d for l, d in zip(lams, dRs) if abs(l - 1.0) > 0][:3]
+    w = gauge_weights(lams)
+    if w is None:
         return None, "none (no load step)"
-    x = np.array([p[0] for p in pts])
-    y = np.array([p[1] for p in pts])
+    G = float(np.dot(w, pts))
     if len(pts) == 1:
-        return float(y[0] / x[0]), "secant over the first step"
-    A = np.vstack([x, x * x]).T
-    coef, *_ = np.linalg.lstsq(A, y, rcond=None)
-    return float(coef[0]), f"quadratic through the origin, first {len(pts)} steps"
+        return G, "secant over the first step"
+    return G, f"quadratic through the origin, first {len(pts)} steps"
 
 
 def run_scene(spec: SceneSpec, comm: MPI.Comm = MPI.COMM_WORLD, progress=None) -> RunResult:
@@ -110,7 +126,12 @@ def solve_scene(spec: SceneSpec, scene, comm: MPI.Comm = MPI.COMM_WORLD, progres
                          linear_solver=sol.mechanics, timings=timings)
     es = Electrostatics(ms, mech, degree=sol.electro_degree, rtol=sol.electro_rtol,
                         timings=timings, terminals=scene.terminals)
+    dual = None
+    if spec.outputs.resistance_bounds:
+        from .physics.dual import DualBound
+        dual = DualBound(es, degree=sol.electro_degree, timings=timings)
     omega0_hat = es.resistance() / factor
+    omega0_up_hat = dual.upper_bound() / factor if dual is not None else None
     recorder = None
     if spec.outputs.fields:
         from .physics.fields import FieldRecorder
@@ -158,6 +179,7 @@ def solve_scene(spec: SceneSpec, scene, comm: MPI.Comm = MPI.COMM_WORLD, progres
                         "reported step): states from here on are equilibria a real sample would "
                         f"leave; the softest mode {mode['where']}")
             omega_hat = es.resistance() / factor
+            omega_up_hat = dual.upper_bound() / factor if dual is not None else None
             lm = mech.lm_state()
             stress_hat = mech.reaction() / area
             rec = StepRecord(
@@ -169,7 +191,8 @@ def solve_scene(spec: SceneSpec, scene, comm: MPI.Comm = MPI.COMM_WORLD, progres
                 lm_volume_change=max((abs(c["volume_change"]) for c in lm), default=0.0),
                 newton_iterations=st.newton_iterations, cutbacks=st.cutbacks,
                 electro_iterations=es.iterations,
-                krylov_iterations=mech.krylov_iterations - krylov_before)
+                krylov_iterations=mech.krylov_iterations - krylov_before,
+                omega_upper=None if omega_up_hat is None else omega_up_hat / (sigma * R))
             _check_step(rec)
             steps.append(rec)
             if recorder is not None:
@@ -181,6 +204,8 @@ def solve_scene(spec: SceneSpec, scene, comm: MPI.Comm = MPI.COMM_WORLD, progres
     finally:
         if mech is not None:
             mech.destroy()
+        if dual is not None:
+            dual.destroy()
     warnings.extend(_lowered_rims_warning(ms.rims, spec.mesh.neck_fillet))
     if need_mechanics:
         warnings.extend(_thin_neck_warning(scene, ms.rims))
@@ -199,6 +224,10 @@ def solve_scene(spec: SceneSpec, scene, comm: MPI.Comm = MPI.COMM_WORLD, progres
     solver_options = dict(mech.solver_options) if mech else {"mechanics": "skipped (λ_max = 1)"}
     solver_options.update({"electrostatics": "cg+boomeramg", "electro_degree": sol.electro_degree,
                            "electro_rtol": sol.electro_rtol})
+    bounds = {}
+    if dual is not None:
+        solver_options["dual"] = f"RT{dual.degree} × DG{dual.degree - 1}, mumps ldlt"
+        bounds = resistance_bounds(omega0_hat / (sigma * R), omega0_up_hat / (sigma * R), steps)
     timings["total"] = time.perf_counter() - t_start
     return RunResult(
         family=scene.family,
@@ -215,9 +244,10 @@ def solve_scene(spec: SceneSpec, scene, comm: MPI.Comm = MPI.COMM_WORLD, progres
         n_droplets=scene.n_droplets,
         adjusted_pairs=[vars(a) for a in scene.adjusted],
         steps=steps,
-        dofs={"mechanics": mech.dofs if mech else 0, "electrostatics": es.dofs},
+        dofs={"mechanics": mech.dofs if mech else 0, "electrostatics": es.dofs,
+              **({"dual": dual.dofs} if dual is not None else {})},
         cells=ms.mesh.topology.index_map(3).size_global,
-        h=spec.mesh.h, symmetry=list(ms.mirror),
+        h=spec.mesh.h_effective, symmetry=list(ms.mirror),
         timings=timings, wall_time_s=timings["total"], versions=versions,
         solver_options=solver_options, ranks=comm.size, memory_peak_mb=memory,
         checks={"mesh_volumes": ms.volumes, "min_det_f": min((s.min_det_f for s in steps), default=1.0),
@@ -228,7 +258,33 @@ def solve_scene(spec: SceneSpec, scene, comm: MPI.Comm = MPI.COMM_WORLD, progres
                 "stability": stability,
                 "resistance_bound": "Ω_h ≤ Ω (conforming energy: conductance over-estimated)"},
         fields=fields, warnings=warnings, neck_rims=neck_rims(ms.rims),
+        resistance_bounds=bounds,
     )
+
+
+def resistance_bounds(omega0: float, omega0_up: float, steps: list[StepRecord]) -> dict:
+    """Guaranteed intervals of the electrostatic part of Ω, ΔΩ/Ω0 and G (ohm, dimensionless).
+
+    Ω_h ≤ Ω ≤ Ω_up at every step (primal and dual solves, :mod:`lmee_hpc.physics.dual`), so
+    ΔΩ/Ω0 = Ω/Ω0 − 1 lies in [Ω_h/Ω0_up − 1, Ω_up/Ω0_h − 1]; G, a linear combination
+    Σ w_i ΔΩ/Ω0(λ_i) of the fitted steps (:func:`gauge_factor`), lies between the sums that
+    take each ΔΩ/Ω0 at the end of its interval that lowers or raises it. They bound the error
+    of the electrostatic solves on the meshed, discretely deformed liquid metal only.
+    """
+    lams = [s.lam for s in steps]
+    lo = [s.omega / omega0_up - 1.0 for s in steps]
+    hi = [s.omega_upper / omega0 - 1.0 for s in steps]
+    out = {"omega0": [omega0, omega0_up],
+           "steps": [{"lambda": s.lam, "omega": [s.omega, s.omega_upper], "dR": [a, b]}
+                     for s, a, b in zip(steps, lo, hi)],
+           "covers": "electrostatic discretisation on the meshed, deformed LM (not geometry, "
+                     "not mechanics)"}
+    w = gauge_weights(lams)
+    if w is not None:
+        k = len(w)
+        out["gauge_factor"] = [float(sum(min(wi * a, wi * b) for wi, a, b in zip(w, lo[:k], hi[:k]))),
+                               float(sum(max(wi * a, wi * b) for wi, a, b in zip(w, lo[:k], hi[:k])))]
+    return out
 
 
 def _thin_neck_warning(scene, rims) -> list[str]:
@@ -308,7 +364,7 @@ def _not_percolating(spec, scene, comm, timings, t_start) -> RunResult:
         gamma=float(scene.family_gamma), gamma_path=None, tortuosity=None, n_necks=None,
         neck_radii=[], n_droplets=int(len(net.centres)) if net is not None and hasattr(net, "centres")
         else scene.n_droplets, adjusted_pairs=[vars(a) for a in scene.adjusted], steps=[],
-        dofs={"mechanics": 0, "electrostatics": 0}, cells=0, h=spec.mesh.h, symmetry=[],
+        dofs={"mechanics": 0, "electrostatics": 0}, cells=0, h=spec.mesh.h_effective, symmetry=[],
         timings=timings, wall_time_s=timings["total"],
         versions={**compat.versions(), "lmee_hpc": __version__},
         solver_options={"mechanics": "skipped (does not percolate)"}, ranks=comm.size,
@@ -322,6 +378,10 @@ def _check_step(rec: StepRecord) -> None:
               *rec.lm_pressure, *rec.lm_pressure_spread]
     if not all(math.isfinite(v) for v in values):
         raise QualityCheckFailed(f"non-finite value in the state at λ = {rec.lam:.6g}", lam=rec.lam)
+    if rec.omega_upper is not None and not rec.omega_upper >= rec.omega * (1.0 - BOUND_RTOL):
+        raise QualityCheckFailed(f"the dual upper bound of Ω ({rec.omega_upper:.9g}) is below "
+                                 f"the primal value ({rec.omega:.9g}) at λ = {rec.lam:.6g}",
+                                 lam=rec.lam)
     if rec.lm_volume_change > LM_VOLUME_TOL:
         raise QualityCheckFailed(f"liquid-metal volume changed by {rec.lm_volume_change:.2e} at "
                                  f"λ = {rec.lam:.6g} (allowed {LM_VOLUME_TOL:g})", lam=rec.lam)

@@ -33,6 +33,9 @@ class StepRecord:
         electro_iterations: CG iterations of the electrostatic solve.
         krylov_iterations: FGMRES iterations of the mechanics linear solves of this step
             (0 with the direct solver).
+        omega_upper: upper bound of Ω(λ) from the dual (flux) solve, ohm (None unless
+            ``outputs.resistance_bounds``): Ω_h = ``omega`` ≤ Ω ≤ ``omega_upper`` for the
+            electrostatics of the meshed, deformed liquid metal.
     """
 
     lam: float
@@ -48,6 +51,7 @@ class StepRecord:
     cutbacks: int = 0
     electro_iterations: int = 0
     krylov_iterations: int = 0
+    omega_upper: float | None = None
 
 
 @dataclass
@@ -94,6 +98,12 @@ class RunResult:
     #: the rim of every neck: droplets i, j, rim radius rho (R; 0 = sharp), the sharp neck
     #: radius a and the waist r_f − ρ of the rounded neck (R), and why ρ is lower than asked
     neck_rims: list[dict[str, Any]] = field(default_factory=list)
+    #: guaranteed intervals of the electrostatic part (see pipeline.resistance_bounds): Ω0 and
+    #: per step Ω (ohm) and ΔΩ/Ω0, G; empty unless ``outputs.resistance_bounds``
+    resistance_bounds: dict[str, Any] = field(default_factory=dict)
+    #: error estimate per quantity (omega0, dR_at_lambda_max, gauge_factor): value, error,
+    #: method, order, uncertainty, reason; see lmee_hpc.errorest
+    errors: dict[str, Any] = field(default_factory=dict)
     fields: dict[str, Any] = field(default_factory=dict, repr=False)  # arrays for HDF5, if asked
 
     def curve(self) -> list[dict[str, float]]:

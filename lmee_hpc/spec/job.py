@@ -9,10 +9,10 @@ level (``geometry``, ``material``, ``loading``, ``mesh``, ``solver``, ``outputs`
   ``loading.lambda_max``, ``geometry.k``, ``mesh.h``);
 * ``seeds``: a list of seeds, or ``{start, count}``, for stochastic families (those whose geometry
   has a ``seed`` field); each seed is one run;
-* ``convergence``: ``{levels, ratio}``, runs the scene on ``levels`` meshes with
-  ``mesh.h`` divided by ``ratio`` per level (for the mesh-convergence error estimate, check C7); the
-  store writes each level's Richardson estimate when the last level is done, and
-  ``outputs.error_estimate`` is dropped from the levels (the study wins);
+* ``convergence``: ``{levels, ratio, nested}``, runs the scene on ``levels`` meshes with
+  ``mesh.h`` divided by ``ratio`` per level, or (``nested: true``) on the level-0 mesh refined
+  once more per level (``mesh.refine``); the store writes each level's estimates when the last
+  level is done, and ``outputs.error_estimate`` is dropped from the levels (the study wins);
 * ``max_attempts``: how often a run may be started before a lost lease makes it FAILED;
 * ``output_dir``: folder for this job's HDF5 array files, relative to the spec file's folder.
 
@@ -41,7 +41,7 @@ from typing import Annotated, Any, Union
 
 import yaml
 from pydantic import BaseModel, Field, ValidationError, create_model, field_validator, \
-    model_validator
+    model_serializer, model_validator
 
 from .. import RESULT_FORMAT_VERSION
 from ..errors import SpecInvalid
@@ -140,10 +140,32 @@ class SeedRange(Strict):
 
 
 class Convergence(Strict):
-    """Mesh levels for a convergence study: level i uses mesh.h / ratio**i."""
+    """Mesh levels for a convergence study: level i uses mesh.h / ratio**i, or (nested) the
+    level-0 mesh refined i times."""
 
     levels: int = Field(3, ge=2, le=6, description="number of meshes")
-    ratio: float = Field(2.0, gt=1, le=4, description="refinement ratio between levels")
+    ratio: float = Field(2.0, gt=1, le=4, description="refinement ratio between levels (2 for "
+                                                      "nested levels)")
+    nested: bool = Field(False, description="level i is the mesh of level 0 (made with mesh.h, "
+                                            "h_far) refined i times more (mesh.refine + i): "
+                                            "nested meshes, ratio exactly 2, new boundary nodes "
+                                            "on the CAD surfaces; false: a new mesh per level "
+                                            "with mesh.h / ratio**i")
+
+    @model_validator(mode="after")
+    def _nested_ratio(self):
+        if self.nested and self.ratio != 2.0:
+            raise ValueError("convergence.ratio: nested levels halve the mesh size (ratio 2); "
+                             "drop ratio or set it to 2")
+        return self
+
+    @model_serializer(mode="wrap")
+    def _omit_not_nested(self, handler):
+        # Left out at its default, so the id of every job without it is what it was before.
+        d = handler(self)
+        if isinstance(d, dict) and d.get("nested") is False:
+            d.pop("nested")
+        return d
 
 
 class JobSpec(Strict):
@@ -196,6 +218,13 @@ class JobSpec(Strict):
                     paths[path] = key
         if self.convergence is not None and ("mesh", "h") in paths:
             raise ValueError("convergence: cannot be combined with a sweep over mesh.h")
+        if self.convergence is not None and ("mesh", "refine") in paths:
+            raise ValueError("convergence: cannot be combined with a sweep over mesh.refine")
+        if (self.convergence is not None and self.convergence.nested
+                and self.mesh.refine + self.convergence.levels - 1 > 4):
+            raise ValueError(f"convergence.levels: nested levels refine up to mesh.refine + "
+                             f"levels − 1 = {self.mesh.refine + self.convergence.levels - 1} "
+                             f"times (at most 4: each refinement makes 8× the cells)")
         return self
 
     # ---------------------------------------------------------------------------------------
@@ -242,7 +271,12 @@ class JobSpec(Strict):
                      else list(range(self.seeds.start, self.seeds.start + self.seeds.count)))
             names[("geometry", "seed")] = "seed"
             axes.append([{("geometry", "seed"): s} for s in seeds])
-        if self.convergence is not None:
+        if self.convergence is not None and self.convergence.nested:
+            r0 = self.mesh.refine
+            names[("mesh", "refine")] = "mesh.refine"
+            axes.append([{("mesh", "refine"): r0 + i, ("__level__",): i}
+                         for i in range(self.convergence.levels)])
+        elif self.convergence is not None:
             h0, r = self.mesh.h, self.convergence.ratio
             names[("mesh", "h")] = "mesh.h"
             axes.append([{("mesh", "h"): h0 / r ** i, ("__level__",): i}
@@ -297,7 +331,7 @@ class JobSpec(Strict):
         if self.seeds is not None:
             out.append("seed")
         if self.convergence is not None:
-            out += ["mesh.h", "level"]
+            out += ["mesh.refine" if self.convergence.nested else "mesh.h", "level"]
         return out
 
 

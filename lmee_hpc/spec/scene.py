@@ -248,7 +248,28 @@ class MeshOptions(Strict):
                     "another rim) gets a smaller one; the result lists every neck's ρ")
     symmetry: Literal["auto", "none"] = Field(
         "auto", description="'auto': mesh only the irreducible part of mirror-symmetric scenes")
-    order: int = Field(1, ge=1, le=2, description="geometric order of the mesh (1: straight tets)")
+    order: int = Field(1, ge=1, le=2, description="geometric order of the mesh (1: straight "
+                                                  "tets; 2: curved cells, their edge nodes on "
+                                                  "the droplet, rim and box surfaces)")
+    refine: int = Field(0, ge=0, le=4,
+                        description="uniform refinements of the gmsh mesh made with h, h_far: "
+                                    "each splits every tetrahedron into 8 and puts the new "
+                                    "boundary nodes on the CAD surfaces, so the element sizes "
+                                    "are h/2^refine, h_far/2^refine (nested levels of one mesh)")
+
+    @property
+    def h_effective(self) -> float:
+        """Element size at the liquid-metal surfaces after the refinements, in R."""
+        return self.h / 2 ** self.refine
+
+    @model_serializer(mode="wrap")
+    def _omit_no_refinement(self, handler):
+        # Left out at its default (no refinement), so the canonical JSON and the id of every
+        # run without it is what it was before the option existed.
+        d = handler(self)
+        if isinstance(d, dict) and d.get("refine") == 0:
+            d.pop("refine")
+        return d
 
 
 class SolverOptions(Strict):
@@ -303,13 +324,22 @@ class Outputs(Strict):
                             "coarser solve. Ignored inside a convergence study (the study gives "
                             "every level its Richardson estimate). 'none': no estimate")
 
+    resistance_bounds: bool = Field(
+        False, description="also solve the dual (Raviart–Thomas flux) problem at every step: "
+                           "a guaranteed upper bound Ω_up beside the primal Ω_h ≤ Ω, for the "
+                           "electrostatic error of the meshed, deformed liquid metal (not the "
+                           "geometry or mechanics error); costs one saddle-point solve per step")
+
     @model_serializer(mode="wrap")
     def _omit_default_estimate(self, handler):
-        # Left out at its default, so the canonical JSON, and with it the id of every run and
-        # job that does not ask for an estimate, is what it was before this option existed.
+        # Left out at their defaults, so the canonical JSON, and with it the id of every run
+        # and job that does not ask for them, is what it was before these options existed.
         d = handler(self)
-        if isinstance(d, dict) and d.get("error_estimate") == "none":
-            d.pop("error_estimate")
+        if isinstance(d, dict):
+            if d.get("error_estimate") == "none":
+                d.pop("error_estimate")
+            if d.get("resistance_bounds") is False:
+                d.pop("resistance_bounds")
         return d
 
 

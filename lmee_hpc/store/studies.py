@@ -3,9 +3,9 @@
 A study is one parameter point of a job with ``convergence: {levels, ratio}``: its runs differ
 only in ``mesh.h`` and carry ``params["level"]``. When the last level of a study is stored,
 :func:`backfill` (called by :func:`lmee_hpc.store.queue.complete` in the same transaction)
-extrapolates the stored levels (:func:`lmee_hpc.errorest.estimate`: ΔΩ/Ω0 at λ_max, Ω0 for
-λ_max = 1) and writes each level's ``error_estimate``, ``error_method`` and the record's
-``error_detail``. The numbers depend only on stored values, so writing them again changes
+extrapolates the stored levels (:func:`lmee_hpc.errorest.estimate_all`: Ω0, ΔΩ/Ω0 at λ_max and
+G) and writes each level's ``error_estimate``, ``error_method`` (the headline quantity, ΔΩ/Ω0 at
+λ_max or Ω0 for λ_max = 1) and the record's ``error_detail`` and ``errors`` (every quantity). The numbers depend only on stored values, so writing them again changes
 nothing (:func:`backfill_jobs` re-derives every complete study of some jobs, e.g. after a submit
 that reused runs already done).
 
@@ -37,7 +37,7 @@ from .models import DONE, Job, JobRun, Result, Run
 log = logging.getLogger(__name__)
 
 #: Parameters that vary between the levels of one study.
-LEVEL_KEYS = ("level", "mesh.h")
+LEVEL_KEYS = ("level", "mesh.h", "mesh.refine")
 
 
 @dataclass(frozen=True)
@@ -48,13 +48,16 @@ class Study:
         job_id: the job.
         created_at: the job's submission time (for the priority of shared runs).
         n_planned: ``convergence.levels`` of the job.
-        members: (level, run_id, mesh.h in R) of the levels found, in level order.
+        members: (level, run_id, mesh.h in R) of the levels found, in level order (NaN for
+            nested levels, whose size is the result's ``h``).
+        nested: the levels refine one mesh (``convergence.nested``).
     """
 
     job_id: str
     created_at: float
     n_planned: int
     members: tuple[tuple[int, str, float], ...]
+    nested: bool = False
 
     @property
     def run_ids(self) -> list[str]:
@@ -71,13 +74,14 @@ def _point(params: dict[str, Any]) -> str:
                       default=str)
 
 
-def _job(session, job_id: str, cache: dict) -> tuple[float, int] | None:
+def _job(session, job_id: str, cache: dict) -> tuple[float, int, bool] | None:
     key = ("job", job_id)
     if key not in cache:
         row = session.execute(select(Job.created_at, Job.spec).where(Job.job_id == job_id)).first()
         conv = (row.spec or {}).get("convergence") if row and isinstance(row.spec, dict) else None
         levels = conv.get("levels") if isinstance(conv, dict) else None
-        cache[key] = (row.created_at, levels) if isinstance(levels, int) else None
+        nested = bool(conv.get("nested", False)) if isinstance(conv, dict) else False
+        cache[key] = (row.created_at, levels, nested) if isinstance(levels, int) else None
     return cache[key]
 
 
@@ -91,7 +95,7 @@ def _study(session, job_id: str, position: int, params: dict, cache: dict) -> St
     job = _job(session, job_id, cache)
     if job is None:
         return None
-    created, n = job
+    created, n, nested = job
     point, level = _point(params), int(params["level"])
     key = ("study", job_id, point)
     if key in cache:
@@ -105,7 +109,7 @@ def _study(session, job_id: str, position: int, params: dict, cache: dict) -> St
         rows = session.execute(select(JobRun.run_id, JobRun.position, JobRun.params)
                                .where(JobRun.job_id == job_id)).all()
         members = _members(rows, point)
-    cache[key] = Study(job_id, created, n, members)
+    cache[key] = Study(job_id, created, n, members, nested)
     return cache[key]
 
 
@@ -150,20 +154,27 @@ def write(session, st: Study, cache: dict | None = None) -> bool:
         return False
     res = {r.run_id: r for r in session.execute(
         select(Result.run_id, Result.lambda_max, Result.omega0, Result.dR_at_lambda_max,
-               Result.record).where(Result.run_id.in_(st.run_ids)))}
+               Result.gauge_factor, Result.h, Result.record)
+        .where(Result.run_id.in_(st.run_ids)))}
     if len(res) != len(st.members):
         return False
     first = res[st.members[0][1]]
     name = errorest.quantity(first.lambda_max)
-    h = [m[2] for m in st.members]
-    est, method = errorest.estimate(h, [_finite(getattr(res[m[1]], name)) for m in st.members],
-                                    st.n_planned)
+    # nested levels carry no mesh.h parameter: their size is the result's h (mesh.h/2^refine)
+    h = [m[2] if math.isfinite(m[2]) else float(res[m[1]].h) for m in st.members]
+    rows = [res[m[1]] for m in st.members]
+    every = errorest.estimate_all(h, rows, st.n_planned, st.nested)
+    est, method = every.get(name) or errorest.estimate(h, [_finite(getattr(r, name))
+                                                           for r in rows], st.n_planned)
     for i, (level, rid, _) in enumerate(st.members):
         if _outranked(session, rid, st, cache):
             continue
         rec = dict(res[rid].record or {})
-        rec["error_detail"] = errorest.detail(
-            est, name, study={"job_id": st.job_id, "level": level, "levels": st.n_planned})
+        study = {"job_id": st.job_id, "level": level, "levels": st.n_planned,
+                 "nested": st.nested}
+        rec["error_detail"] = errorest.detail(est, name, study=study)
+        rec["errors"] = {q: errorest.entry(e, label, i, nested=st.nested, study=study)
+                         for q, (e, label) in every.items()}
         session.execute(update(Result).where(Result.run_id == rid).values(
             error_estimate=est.errors[i] if est.ok else None, error_method=method, record=rec))
     log.info("study %s (%d levels): %s", st.job_id[:12], len(st.members), method)

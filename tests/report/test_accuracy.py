@@ -132,7 +132,7 @@ def test_report_accuracy_errors_decrease(studies):
     assert 0.5 <= p <= 6
     # Exact Ω0 of the straight cylinder: L/(σπr²) → Ω0·σ·R = 6/(π/4); the estimate is an
     # order of magnitude, so only check the extrapolation lands within 2 % of it.
-    lim = float(rows[0]["Omega0_richardson"])
+    lim = float(rows[0]["Omega0_extrapolated"])
     q = json.loads(lmee("query", "--job", "cyl", "--db", url, "--format", "json").stdout)
     scale = q[0]["omega0_dimless"] / q[0]["omega0"]
     dimless = lim * scale
@@ -151,7 +151,7 @@ def test_report_accuracy_refuses_pre_asymptotic(studies):
     out = tmp / "coarse"
     r = lmee("report", "accuracy", "--job", "cyl-coarse", "--db", url, "--out", out, cwd=tmp)
     assert r.returncode == 0, r.stderr
-    assert "Omega0: no estimate: non-monotone" in r.stdout
+    assert "Omega0: no estimate (richardson-refused: non-monotone)" in r.stdout
     rows = list(csv.DictReader((out / "accuracy.csv").open()))
     assert all(x["Omega0_error"] == "" and "non-monotone" in x["Omega0_note"] for x in rows)
     assert (out / "accuracy.png").exists()

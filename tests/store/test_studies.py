@@ -203,7 +203,7 @@ def test_shared_runs_keep_the_larger_study(store):
     est_b = _estimates(store, "b")
     assert sorted(est_b) == [0, 1, 2, 3]
     assert {e[2]["study"]["job_id"] for e in est_b.values()} == {job_b.job_id()}
-    assert {e[1] for e in est_b.values()} == {"richardson"}
+    assert {e[1] for e in est_b.values()} == {"least_squares"}  # four levels: the fit
     studies.backfill_jobs(store, [job_a.job_id()])  # A is outranked on the shared runs
     assert _estimates(store, "b") == est_b
 
