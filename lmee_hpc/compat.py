@@ -157,7 +157,8 @@ def _submesh_from_cells(mesh, cells: np.ndarray):
     nodes = geometry_nodes(mesh)
     node_map = mesh.geometry.index_map()
     # (a rank may own no selected cell: the shape must not be inferred from an empty array)
-    global_cells = node_map.local_to_global(nodes[owned].ravel()).reshape(len(owned), nodes.shape[1])
+    global_cells = node_map.local_to_global(nodes[owned].ravel()).reshape(len(owned),
+                                                                          nodes.shape[1])
     x = mesh.geometry.x[:node_map.size_local]
 
     def keep_local(_comm, _nparts, _tdim, _cells, _ghost_mode):

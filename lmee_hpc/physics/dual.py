@@ -118,10 +118,11 @@ class DualBound:
         self.current_right = fem.form(-ufl.inner(jh, n) * ds(_RIGHT))
         self.current_left = fem.form(ufl.inner(jh, n) * ds(_LEFT))
 
-        V_rt, _ = W.sub(0).collapse()
-        zero = fem.Function(V_rt)
-        dofs = fem.locate_dofs_topological((W.sub(0), V_rt), fdim, insulated)
-        self.bcs = [fem.dirichletbc(zero, dofs, W.sub(0))]
+        # j·n = 0 on the insulated facets: the RT dofs there (in W's numbering) take the value
+        # of a zero Function on W itself (no collapsed sub-space: collapsing the RT part
+        # crashes 0.5 on a rank without liquid-metal cells)
+        dofs = fem.locate_dofs_topological(W.sub(0), fdim, insulated)
+        self.bcs = [fem.dirichletbc(fem.Function(W), dofs)]
         self.A = fem.petsc.create_matrix(self.a)
         self.b = fem.petsc.create_vector(self.L)
         self.solver = DirectSolver(self.comm, f"lmee_dual{id(self)}_")

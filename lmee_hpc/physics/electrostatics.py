@@ -143,8 +143,9 @@ class Electrostatics:
         if len(nodes) == 0:  # this rank holds no liquid metal
             return np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64)
         bs = Vu.dofmap.index_map_bs
-        sub = (nodes[:, :, None] * bs + np.arange(bs)[None, None, :]).reshape(len(nodes), -1)
-        return sub.ravel(), parent.reshape(len(nodes), -1).ravel()
+        # flattened cell by cell (C order), so a rank without LM cells gives empty maps
+        sub = nodes[:, :, None] * bs + np.arange(bs)[None, None, :]
+        return sub.ravel(), parent.ravel()
 
     def _update_displacement(self):
         dst, src = self._copy_map

@@ -43,10 +43,12 @@ def block_scene(comm=MPI.COMM_WORLD, n=(4, 3, 3), size=(4.0, 2.0, 2.0)):
                        box_lo=lo, box_hi=hi, volumes={"box": float(np.prod(size))})
 
 
-def zigzag_voxel_scene(comm=MPI.COMM_WORLD, cells_per_r=2):
+def zigzag_voxel_scene(comm=MPI.COMM_WORLD, cells_per_r=2, bend=0.5):
     """A gmsh-free scene with liquid metal: a structured box [0, 6] × [−1.5, 1.5]² (in R) whose
-    LM is a bent bar of whole cubes, |z| < 0.5 and |y − y_c(x)| < 0.5 with y_c = −0.5, 0, −0.5
-    on x < 2, 2 ≤ x < 4, x ≥ 4 (one face-connected cluster from x = 0 to x = 6).
+    LM is a bent bar of whole cubes, |z| < 0.5 and |y − y_c(x)| < 0.5 with y_c = −bend, 0, −bend
+    on x < 2, 2 ≤ x < 4, x ≥ 4 (one face-connected cluster from x = 0 to x = 6); ``bend = 0``
+    is a straight bar of unit cross-section (exact Ω = 6/σR). The LM region is the same for
+    every even ``cells_per_r`` (a fixed polyhedral geometry).
 
     Made by DOLFINx alone, it is the same mesh on every release, so it checks release invariance
     (C9) of mechanics and electrostatics together on a non-homogeneous deformation.
@@ -62,7 +64,7 @@ def zigzag_voxel_scene(comm=MPI.COMM_WORLD, cells_per_r=2):
     tdim = m.topology.dim
 
     def in_lm(x):
-        yc = np.where((x[0] >= 2.0) & (x[0] < 4.0), 0.0, -0.5)
+        yc = np.where((x[0] >= 2.0) & (x[0] < 4.0), 0.0, -bend)
         return (np.abs(x[2]) < 0.5) & (np.abs(x[1] - yc) < 0.5)
 
     ncell = m.topology.index_map(tdim).size_local + m.topology.index_map(tdim).num_ghosts

@@ -1,5 +1,5 @@
-"""Richardson estimator (manufactured sequences) and ``lmee report accuracy`` on a real
-three-level study of a straight cylinder (electrostatics only, λ_max = 1: seconds)."""
+"""``lmee report accuracy`` on a real three-level study of a straight cylinder (electrostatics
+only, λ_max = 1: seconds)."""
 
 from __future__ import annotations
 
@@ -11,69 +11,7 @@ import math
 import pytest
 import yaml
 
-from lmee_hpc.errorest import richardson
 from svc import lmee
-
-# ---------------------------------------------------------------------------------------------
-# The estimator
-
-
-@pytest.mark.parametrize("r", [1.5, 2.0])
-def test_manufactured_sequence_recovers_limit_and_order(r):
-    h = [0.8 / r ** i for i in range(4)]
-    f = [3.0 + 2.0 * x ** 2 for x in h]
-    est = richardson(h, f)
-    assert est.ok and est.method == "richardson", est.reason
-    assert est.order == pytest.approx(2.0, abs=1e-10)
-    assert est.limit == pytest.approx(3.0, abs=1e-10)
-    for x, e in zip(h, est.errors):
-        assert e == pytest.approx(2.0 * x ** 2, abs=1e-10)
-    assert est.errors == sorted(est.errors, reverse=True)
-
-
-def test_non_constant_ratio():
-    h = [0.8, 0.5, 0.3]
-    f = [3.0 + 2.0 * x ** 2 for x in h]
-    est = richardson(h, f)
-    assert est.ok, est.reason
-    assert est.order == pytest.approx(2.0, abs=1e-8)
-    assert est.limit == pytest.approx(3.0, abs=1e-10)
-
-
-def test_order_of_the_given_levels_does_not_matter():
-    h = [0.2, 0.45, 0.3]
-    f = [3.0 + 2.0 * x ** 2 for x in h]
-    est = richardson(h, f)
-    assert est.ok and est.limit == pytest.approx(3.0, abs=1e-10)
-    assert est.errors[0] == pytest.approx(2.0 * 0.2 ** 2, abs=1e-10)
-
-
-def test_non_monotone_sequence_is_refused():
-    est = richardson([0.8, 0.4, 0.2], [3.1, 2.9, 3.05])
-    assert not est.ok and est.limit is None and est.order is None
-    assert "non-monotone" in est.reason
-    assert est.errors == [None, None, None]
-
-
-def test_implausible_order_is_refused():
-    # differences shrink by a factor 1000 per level: p = ln 1000 / ln 2 ≈ 10
-    est = richardson([0.8, 0.4, 0.2], [4.0, 3.001, 3.000001])
-    assert not est.ok and "outside the plausible range" in est.reason
-
-
-def test_too_few_levels_and_two_level_estimate():
-    assert "need 3" in richardson([0.8], [1.0]).reason
-    assert "need 3" in richardson([0.8, 0.4], [5.0, 3.5]).reason
-    h = [0.8, 0.4]
-    est = richardson(h, [3.0 + 2.0 * x ** 2 for x in h], formal_order=2.0)
-    assert est.ok and est.method == "two_level" and est.order == 2.0
-    assert est.limit == pytest.approx(3.0, abs=1e-12)
-
-
-def test_identical_values_are_refused():
-    est = richardson([0.8, 0.4, 0.2], [1.0, 1.0, 1.0])
-    assert not est.ok and "round-off" in est.reason
-
 
 # ---------------------------------------------------------------------------------------------
 # The CLI on the real pipeline

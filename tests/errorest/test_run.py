@@ -1,4 +1,4 @@
-"""lmee_hpc.errorest: method labels, the study estimate, and the two-level hook of the pipeline
+"""lmee_hpc.errorest.run: method labels, the study estimate, and the two-level hook of the pipeline
 driven by a fake solver (no DOLFINx): numbers, refusal, a failed coarse solve, timings."""
 
 from __future__ import annotations
@@ -150,3 +150,40 @@ def test_coarse_mesh_that_is_not_coarser_is_refused():
     assert res.error_estimate is None
     assert res.error_method == "two_level(p=2)-refused: not-coarser"
     assert "not fewer" in res.error_detail["reason"]
+
+
+def test_nested_two_level_uses_the_same_mesh_refined_once_less_and_estimates_every_quantity():
+    spec = SceneSpec.model_validate({"geometry": {"family": "linear", "n": 2},
+                                     "loading": {"lambda_max": 1.2, "steps": 2},
+                                     "mesh": {"h": 0.6, "refine": 2},
+                                     "outputs": {"error_estimate": "two_level"}})
+    seen = {}
+
+    def solve(coarse_spec, scene, comm, timings=None):
+        seen["mesh"] = coarse_spec.mesh
+        return _coarse(coarse_spec, 0.33, gauge_factor=1.86, omega0=2.3)
+
+    fine = dataclasses.replace(_fine(spec), gauge_factor=1.89, omega0=2.0)
+    res = errorest.two_level(spec, object(), _Comm(), fine, solve)
+    m = seen["mesh"]
+    assert (m.h, m.h_far, m.refine) == (0.6, 1.0, 1)  # same gmsh mesh, one refinement less
+    assert res.error_method == "two_level_nested(p=2)"
+    e = res.errors
+    assert set(e) == {"omega0", "dR_at_lambda_max", "gauge_factor"}
+    # |f_h − f_2h|/(2² − 1) for each
+    assert e["gauge_factor"]["error"] == pytest.approx(0.01)
+    assert e["dR_at_lambda_max"]["error"] == pytest.approx(0.01) == res.error_estimate
+    assert e["omega0"]["error"] == pytest.approx(0.1)
+    assert all(v["nested"] and v["method"] == "two_level_nested(p=2)" for v in e.values())
+    assert e["gauge_factor"]["h"] == [0.15, 0.3]  # h/2^refine
+
+
+def test_gauge_factor_estimate_refused_alone_when_it_does_not_move():
+    spec = _spec()
+    fine = dataclasses.replace(_fine(spec), gauge_factor=1.9)
+    res = errorest.two_level(spec, object(), _Comm(), fine,
+                             lambda s, sc, c, timings=None: _coarse(s, 0.33, gauge_factor=1.9))
+    assert res.errors["gauge_factor"]["error"] is None
+    assert res.errors["gauge_factor"]["method"] == "two_level(p=2)-refused: no-difference"
+    assert res.error_estimate == pytest.approx(0.01)  # ΔΩ/Ω0 still has its number
+    assert any("gauge_factor" in w for w in res.warnings)

@@ -1,0 +1,132 @@
+"""Nested refinement (lmee_hpc.mesh.refine): gmsh puts the new boundary nodes on the CAD surfaces.
+
+Two fused unit spheres (k = 1.7) with the neck edge rounded by an OCC fillet (a torus-like ring of
+radius ρ = 0.15), clipped by a box: every new node that gmsh adds on the liquid-metal surface
+must lie on a sphere or on the fillet ring, and the volume the straight cells lose to faceting
+must fall about 4× per refinement (the geometry converges as h²). gmsh only, no DOLFINx.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+gmsh = pytest.importorskip("gmsh")
+
+from lmee_hpc.mesh.refine import MAX_REFINE, refine  # noqa: E402
+
+K, RHO = 1.7, 0.15
+
+
+def _model():
+    occ = gmsh.model.occ
+    s1, s2 = occ.addSphere(0, 0, 0, 1), occ.addSphere(K, 0, 0, 1)
+    lm, _ = occ.fuse([(3, s1)], [(3, s2)])
+    occ.synchronize()
+    # the neck circle: the curves of the fused solid in the plane x = K/2 (seams split it)
+    curves = []
+    for _, c in gmsh.model.getEntities(1):
+        x0, _, _, x1, _, _ = gmsh.model.getBoundingBox(1, c)
+        if abs(x0 - K / 2) < 1e-4 and abs(x1 - K / 2) < 1e-4:
+            curves.append(c)
+    assert curves
+    lm = occ.fillet([t for _, t in lm], curves, [RHO], removeVolume=True)
+    lo, size = (-0.5, -1.5, -1.5), (K + 1.0, 3.0, 3.0)
+    clip = occ.addBox(*lo, *size)
+    lm, _ = occ.intersect(lm, [(3, clip)])
+    occ.synchronize()
+    return [t for _, t in lm], sum(occ.getMass(3, t) for _, t in lm)
+
+
+def _ring_distance(x):
+    """Distance to the fillet ring: a torus about the x axis (tube radius ρ) tangent to both
+    spheres, centred in the neck plane."""
+    a = math.sqrt(1 - (K / 2) ** 2)
+    # tube centre circle: at x = K/2, radius c with |(K/2, c) − (0, 0)| = 1 + ρ
+    c = math.sqrt((1 + RHO) ** 2 - (K / 2) ** 2)
+    assert c > a
+    rr = np.hypot(x[:, 1], x[:, 2])
+    return np.abs(np.hypot(x[:, 0] - K / 2, rr - c) - RHO)
+
+
+def _surface_deviation(lm_tags):
+    """Largest distance of an LM-surface node (off the box faces) from its CAD surface
+    (gmsh's closest point) and from the exact surfaces (spheres and ring)."""
+    cad = exact = 0.0
+    for _, s in gmsh.model.getEntities(2):
+        up, _ = gmsh.model.getAdjacencies(2, s)
+        if not set(up) & set(lm_tags):
+            continue
+        _, x, _ = gmsh.model.mesh.getNodes(2, s, includeBoundary=True)
+        xmin, _, _, xmax, _, _ = gmsh.model.getBoundingBox(2, s)
+        if abs(xmax - xmin) < 1e-3:  # a planar cut by the box: not a curved surface
+            continue
+        closest, _ = gmsh.model.getClosestPoint(2, s, x)
+        cad = max(cad, float(np.max(np.linalg.norm((closest - x).reshape(-1, 3), axis=1))))
+        x = x.reshape(-1, 3)
+        d = np.minimum.reduce([np.abs(np.linalg.norm(x, axis=1) - 1),
+                               np.abs(np.linalg.norm(x - [K, 0, 0], axis=1) - 1),
+                               _ring_distance(x)])
+        exact = max(exact, float(d.max()))
+    return cad, exact
+
+
+def _lm_mesh_volume(lm_tags):
+    tags, xs, _ = gmsh.model.mesh.getNodes()
+    pos = np.zeros((int(tags.max()) + 1, 3))
+    pos[tags.astype(int)] = xs.reshape(-1, 3)
+    vol = 0.0
+    for v in lm_tags:
+        types, _, nodes = gmsh.model.mesh.getElements(3, v)
+        for t, nd in zip(types, nodes):
+            npe = gmsh.model.mesh.getElementProperties(t)[3]
+            X = pos[nd.astype(int).reshape(-1, npe)[:, :4]]
+            vol += np.abs(np.einsum("ij,ij->i", np.cross(X[:, 1] - X[:, 0], X[:, 2] - X[:, 0]),
+                                    X[:, 3] - X[:, 0])).sum() / 6
+    return vol
+
+
+def test_new_boundary_nodes_lie_on_spheres_and_rim_and_geometry_converges():
+    gmsh.initialize()
+    try:
+        gmsh.option.setNumber("General.Terminal", 0)
+        lm, exact = _model()
+        gmsh.option.setNumber("Mesh.MeshSizeMax", 0.5)
+        gmsh.model.mesh.generate(3)
+        deficits = []
+        for level in range(3):
+            if level:
+                refine(gmsh, 1)
+            # on the CAD surfaces (to gmsh's projection tolerance) and so within ~1e-5 of the exact
+            # ones (OCC's fillet is a spline); a straight midpoint would be ~h²/8 = 0.03 off
+            cad, exact_dev = _surface_deviation(lm)
+            assert cad < 1e-6 and exact_dev < 2e-5, (level, cad, exact_dev)
+            deficits.append((exact - _lm_mesh_volume(lm)) / exact)
+        # faceting loses volume ∝ h²: 4× less per halving (measured 3.8–4.0 on gmsh 4.8)
+        assert deficits[0] > 0
+        assert 3.3 < deficits[0] / deficits[1] < 4.5 and 3.3 < deficits[1] / deficits[2] < 4.5, \
+            deficits
+    finally:
+        gmsh.finalize()
+
+
+def test_second_order_after_refinement_and_bad_levels():
+    gmsh.initialize()
+    try:
+        gmsh.option.setNumber("General.Terminal", 0)
+        lm, _ = _model()
+        gmsh.option.setNumber("Mesh.MeshSizeMax", 0.6)
+        gmsh.model.mesh.generate(3)
+        n0 = sum(len(t) for t in gmsh.model.mesh.getElements(3)[1])
+        refine(gmsh, 1, order=2)
+        types, tags, _ = gmsh.model.mesh.getElements(3)
+        assert [gmsh.model.mesh.getElementProperties(t)[0] for t in types] == ["Tetrahedron 10"]
+        assert sum(len(t) for t in tags) == 8 * n0
+        cad, exact_dev = _surface_deviation(lm)  # the edge nodes are on the CAD surfaces too
+        assert cad < 1e-6 and exact_dev < 2e-5
+        with pytest.raises(ValueError):
+            refine(gmsh, MAX_REFINE + 1)
+    finally:
+        gmsh.finalize()
