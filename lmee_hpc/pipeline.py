@@ -88,13 +88,17 @@ def run_scene(spec: SceneSpec, comm: MPI.Comm = MPI.COMM_WORLD, progress=None) -
     from .geometry import build_scene
 
     t_start = time.perf_counter()
+    cpu_start = time.process_time()
     t0 = time.perf_counter()
     scene = build_scene(spec.geometry)
     timings = {"geometry": time.perf_counter() - t0}
     if not getattr(scene, "percolates", True):
         return _not_percolating(spec, scene, comm, timings, t_start)
     result = solve_scene(spec, scene, comm, progress=progress, timings=timings, t_start=t_start)
-    return two_level(spec, scene, comm, result, solve_scene)
+    result = two_level(spec, scene, comm, result, solve_scene)
+    # CPU seconds of all ranks (a loaded machine stretches wall time, not this)
+    result.cpu_time_s = comm.allreduce(time.process_time() - cpu_start, op=MPI.SUM)
+    return result
 
 
 def solve_scene(spec: SceneSpec, scene, comm: MPI.Comm = MPI.COMM_WORLD, progress=None,

@@ -94,6 +94,7 @@ class RunResult:
     error_method: str | None = None    # how: see lmee_hpc.errorest ("richardson", …); None: none
     error_detail: dict[str, Any] = field(default_factory=dict)  # quantity, levels, order, reason
     percolates: bool = True
+    cpu_time_s: float | None = None    # CPU seconds of the run, summed over its ranks
     warnings: list[str] = field(default_factory=list)
     #: the rim of every neck: droplets i, j, rim radius rho (R; 0 = sharp), the sharp neck
     #: radius a and the waist r_f − ρ of the rounded neck (R), and why ρ is lower than asked

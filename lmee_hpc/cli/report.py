@@ -5,6 +5,8 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Annotated
 
+import enum
+
 import typer
 
 from .app import DbOpt, JobOpt, app, handle_errors
@@ -63,19 +65,32 @@ def sample(job: JobOpt = None, out: OutOpt = Path("report"), family: FamilyOpt =
     _plot(sample_report, job, out, family, db)
 
 
+class Cost(str, enum.Enum):
+    """x axis of the accuracy plot."""
+
+    wall = "wall"
+    cpu = "cpu"
+
+
 @report_app.command("accuracy")
 @handle_errors
 def accuracy(job: JobOpt = None, out: OutOpt = Path("report"), family: FamilyOpt = None,
              formal_order: Annotated[float, typer.Option(
                  "--formal-order", help="order assumed for a two-level study")] = 2.0,
+             cost: Annotated[Cost, typer.Option(
+                 "--cost", help="x axis of the plot: 'wall' seconds or 'cpu' seconds (summed "
+                                "over ranks), both without the start-up (form compilation)")]
+             = Cost.wall,
              db: DbOpt = None) -> None:
-    """Convergence studies: observed order, Richardson value and estimated error per level."""
+    """Convergence studies: the error of Ω0, ΔΩ/Ω0 and G per level, with its method (two-level,
+    Richardson with the observed order, least squares), and G's error against run time."""
     from ..report.accuracy import accuracy_report
     from ..store import open_store
 
     store = open_store(db, create=False)
     try:
-        files, text = accuracy_report(store, job or [], out, family or [], formal_order)
+        files, text = accuracy_report(store, job or [], out, family or [], formal_order,
+                                      cost.value)
     finally:
         store.dispose()
     if text:

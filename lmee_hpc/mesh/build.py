@@ -385,7 +385,10 @@ def check_mesh_volumes(ms: MeshedScene, opts: MeshOptions) -> None:
     total = sum(v.values())
     box = ms.volumes["box"]
     if abs(total - box) > 1e-9 * box:
-        raise MeshFailed(f"mesh volume {total:.9g} does not fill the box {box:.9g} (R³)",
+        hint = ("; the refinement moved new surface nodes past their neighbours (the base "
+                "mesh is too coarse for the surface's curvature: lower mesh.h)"
+                if opts.refine else "")
+        raise MeshFailed(f"mesh volume {total:.9g} does not fill the box {box:.9g} (R³){hint}",
                          check="mesh box volume")
     v_lm = sum(v[t] for t in ms.lm_clusters)
     exact = ms.volumes["lm_exact"]

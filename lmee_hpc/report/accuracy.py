@@ -86,13 +86,14 @@ def _level_h(r: dict[str, Any]) -> float:
     return float(v) if isinstance(v, (int, float)) else math.nan
 
 
-def warm_seconds(r: dict[str, Any]) -> float | None:
-    """Wall time of a run without its start-up cost (form compilation or loading, ``t_forms``),
-    in s: what a run costs once the form cache is warm."""
-    w = _num(r.get("wall_time_s"))
+def warm_seconds(r: dict[str, Any], cost: str = "wall") -> float | None:
+    """Seconds of a run without its start-up cost (form compilation or loading, ``t_forms``):
+    what a run costs once the form cache is warm. ``cost``: "wall" (``wall_time_s``) or "cpu"
+    (``cpu_time_s``, summed over ranks: unaffected by other jobs on a shared machine)."""
+    w = _num(r.get("cpu_time_s" if cost == "cpu" else "wall_time_s"))
     if w is None:
         return None
-    return w - (_num(r.get("t_forms")) or 0.0)
+    return max(w - (_num(r.get("t_forms")) or 0.0), 0.0)
 
 
 def study_estimates(st: dict[str, Any], n_planned: int | None, nested: bool = False
@@ -121,8 +122,8 @@ def study_estimates(st: dict[str, Any], n_planned: int | None, nested: bool = Fa
 
 
 def accuracy_report(store, jobs: Iterable[str], out_dir: str | Path,
-                    families: Iterable[str] = (), formal_order: float = 2.0
-                    ) -> tuple[list[Path], str]:
+                    families: Iterable[str] = (), formal_order: float = 2.0,
+                    cost: str = "wall") -> tuple[list[Path], str]:
     """Write ``accuracy.csv``, ``accuracy.txt`` and ``accuracy.png`` for the convergence studies.
 
     One study per job, family and parameter point (runs carrying a ``level`` parameter, i.e.
@@ -132,8 +133,10 @@ def accuracy_report(store, jobs: Iterable[str], out_dir: str | Path,
     ``formal_order``; three: Richardson with the observed order; four or more: least squares
     with an uncertainty — and the estimator's reason is written instead of numbers when it
     refuses. Wall times are shown warm (``wall_s``: without the start-up cost of form
-    compilation, shown apart as ``startup_s``). The plot shows the estimated error of G against
-    warm wall time, log–log, one line per study (Ω0 where a study has no G).
+    compilation, shown apart as ``startup_s``; ``cpu_s`` is the CPU time). The plot shows the
+    estimated error of G against the warm cost (``cost``: "wall" seconds, or "cpu" seconds
+    summed over ranks, which other jobs on a shared machine do not stretch), log–log, one line
+    per study (Ω0 where a study has no G).
 
     Returns:
         (files written, the text table); no files when there is no finished study.
@@ -149,7 +152,7 @@ def accuracy_report(store, jobs: Iterable[str], out_dir: str | Path,
     planned = _planned_levels(store, {st["job_id"] for st in studies})
     out.mkdir(parents=True, exist_ok=True)
     header = ["job", "family", "params", "nested", "level", "h", "dofs", "wall_time_s",
-              "warm_wall_time_s", "startup_s"]
+              "warm_wall_time_s", "startup_s", "cpu_time_s"]
     for _, lab in QUANTITIES:
         header += [lab, f"{lab}_method", f"{lab}_order", f"{lab}_extrapolated", f"{lab}_error",
                    f"{lab}_uncertainty", f"{lab}_note"]
@@ -169,8 +172,10 @@ def accuracy_report(store, jobs: Iterable[str], out_dir: str | Path,
         for i, r in enumerate(lv):
             warm = warm_seconds(r)
             row = [st["job"], st["family"], params, nested, r["params"]["level"], hs[i],
-                   r.get("dofs"), _num(r.get("wall_time_s")), warm, _num(r.get("t_forms"))]
-            trow = [r["params"]["level"], hs[i], r.get("dofs"), warm, _num(r.get("t_forms"))]
+                   r.get("dofs"), _num(r.get("wall_time_s")), warm, _num(r.get("t_forms")),
+                   _num(r.get("cpu_time_s"))]
+            trow = [r["params"]["level"], hs[i], r.get("dofs"), warm, _num(r.get("t_forms")),
+                    _num(r.get("cpu_time_s"))]
             for key, _ in QUANTITIES:
                 e, label = est[key]
                 row += [_num(r.get(key)), label, e.order, e.limit, e.errors[i] if e.ok else None,
@@ -178,7 +183,7 @@ def accuracy_report(store, jobs: Iterable[str], out_dir: str | Path,
                 trow += [_num(r.get(key)), e.errors[i] if e.ok else None]
             csv_rows.append(row)
             trows.append(trow)
-        theader = ["level", "h/R", "dofs", "wall_s", "startup_s"]
+        theader = ["level", "h/R", "dofs", "wall_s", "startup_s", "cpu_s"]
         for _, lab in QUANTITIES:
             theader += [lab, "err"]
         kind = "nested levels" if nested else "remeshed levels"
@@ -201,7 +206,7 @@ def accuracy_report(store, jobs: Iterable[str], out_dir: str | Path,
         if e.ok and e.limit:
             scale = 1.0 if key == "gauge_factor" else abs(e.limit)
             pts = [(w, err / scale, r["params"]["level"]) for r, w, err in
-                   zip(lv, (warm_seconds(r) for r in lv), e.errors)
+                   zip(lv, (warm_seconds(r, cost) for r in lv), e.errors)
                    if w is not None and w > 0 and err and err > 0]
             if pts:
                 what = "" if key == "gauge_factor" else " [Ω0, relative]"
@@ -220,7 +225,8 @@ def accuracy_report(store, jobs: Iterable[str], out_dir: str | Path,
     if not curves:
         ax.text(0.5, 0.5, "no estimate of G or Ω0\n(see accuracy.txt)",
                 ha="center", va="center", transform=ax.transAxes)
-    ax.set_xlabel("wall time without start-up (warm form cache), s")
+    ax.set_xlabel("CPU time without start-up (warm form cache), s" if cost == "cpu"
+                  else "wall time without start-up (warm form cache), s")
     ax.set_ylabel("estimated error of G")
     ax.grid(alpha=0.3, which="both")
     if curves:

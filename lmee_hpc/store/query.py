@@ -3,7 +3,10 @@
 Row keys (JSON output; also the ``--columns`` names): see :data:`ROW_KEYS`. ``params`` is the run's
 family and swept parameters as one flat object; ``t_<stage>`` are the stage times in seconds.
 ``error_method`` says how ``error_estimate`` was obtained (:mod:`lmee_hpc.errorest`); a DONE run
-without an estimate shows ``none`` (also in ``--where``).
+without an estimate shows ``none`` (also in ``--where``). ``omega0_error``, ``dR_error`` and
+``gauge_factor_error`` are the per-quantity estimates of the record (the method of each is in the
+record's ``errors``), ``omega0_upper`` the dual upper bound of Ω0 (ohm) when it was asked for,
+``cpu_time_s`` the run's CPU seconds summed over its ranks.
 """
 
 from __future__ import annotations
@@ -24,6 +27,16 @@ RESULT_COLUMNS = {name: getattr(Result, name) for name in (
     "n_droplets", "lambda_max", "dR_at_lambda_max", "secant_at_lambda_max", "error_estimate",
     "dofs", "cells", "h", "radius", "mu", "length", "ranks", "memory_peak_mb", "percolates",
     "wall_time_s")}
+#: Error estimates of the three quantities and the dual bound of Ω0, read from the result's
+#: record (``errors``, ``resistance_bounds``; lmee_hpc.errorest): NULL where there is none.
+RECORD_COLUMNS = {
+    "omega0_error": Result.record[("errors", "omega0", "error")].as_float(),
+    "dR_error": Result.record[("errors", "dR_at_lambda_max", "error")].as_float(),
+    "gauge_factor_error": Result.record[("errors", "gauge_factor", "error")].as_float(),
+    "omega0_upper": Result.record[("resistance_bounds", "omega0", 1)].as_float(),
+    "cpu_time_s": Result.record["cpu_time_s"].as_float(),
+}
+RESULT_COLUMNS.update(RECORD_COLUMNS)
 RUN_COLUMNS = {"run_id": Run.run_id, "job_id": JobRun.job_id, "job": Job.name,
                "family": Run.family, "state": Run.state, "attempts": Run.attempts,
                "failure_class": Run.failure_class, "failure_message": Run.failure_message,

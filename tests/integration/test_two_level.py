@@ -35,3 +35,28 @@ def test_two_level_estimate_is_stored_and_shown(tmp_path):
     assert 0 < t_coarse < row["wall_time_s"]
     table = lmee("query", "--db", url, cwd=tmp_path).stdout
     assert "error_method" in table.splitlines()[0] and "two_level(p=2)" in table
+
+
+@needs_pipeline
+def test_nested_two_level_gives_every_quantity_an_error_and_query_shows_it(tmp_path):
+    """mesh.refine = 1: the coarse level is the same gmsh mesh unrefined (nested, ratio 2);
+    Ω0, ΔΩ/Ω0 and G each get an estimate, queryable as columns, with the dual bound of Ω0."""
+    doc = dict(SPEC, name="cyl-nested", mesh={"h": 0.6, "refine": 1},
+               outputs={"error_estimate": "two_level", "resistance_bounds": True})
+    spec = tmp_path / "cyl.yaml"
+    spec.write_text(yaml.safe_dump(doc, sort_keys=False))
+    url = f"sqlite:///{tmp_path / 'lmee.db'}"
+    r = lmee("run", spec, "--db", url, cwd=tmp_path, timeout=300)
+    assert r.returncode == 0, r.stderr[-3000:]
+    (row,) = json.loads(lmee("query", "--db", url, "--format", "json", cwd=tmp_path).stdout)
+    assert row["error_method"] == "two_level_nested(p=2)"
+    assert row["h"] == pytest.approx(0.3)  # the refined size, mesh.h / 2
+    # the faceted cylinder's Ω0 converges like h² (a few per cent here); the stretch of a
+    # prism is homogeneous, so ΔΩ/Ω0 and G are exact up to the faceting's small effect
+    assert 1e-3 < row["omega0_error"] / row["omega0"] < 0.2
+    assert 0 <= row["gauge_factor_error"] < 1e-3 and 0 <= row["dR_error"] < 1e-3
+    assert row["omega0"] <= row["omega0_upper"] < row["omega0"] * (1 + 1e-3)
+    picked = json.loads(lmee("query", "--db", url, "--format", "json", "--columns",
+                             "gauge_factor,gauge_factor_error", "--where",
+                             "gauge_factor_error < 1", cwd=tmp_path).stdout)
+    assert len(picked) == 1 and set(picked[0]) >= {"gauge_factor", "gauge_factor_error"}
