@@ -1,8 +1,13 @@
-# Convergence study (linear chain, k = 1.7, n = 1): three meshes, h = 0.6, 0.4, 0.267 R (ratio 1.5), for
-# `lmee report accuracy --job accuracy-linear` (observed order, Richardson value, error per level).
-# One file per family: a job holds one family.
+# Convergence study (linear chain, k = 1.7, n = 1) for `lmee report accuracy --job accuracy-linear`:
+# 3 nested levels — the level-0 gmsh mesh (h = 0.6 R at the liquid metal, h_far = 2 R)
+# refined once more per level (h = 0.6, 0.3, 0.15 R), the new surface nodes on
+# the droplet, rim and box surfaces — so each level contains the last and the estimate of
+# Ω0, ΔΩ/Ω0 and G is discretisation error, not mesh noise (docs/accuracy.md).
+# Three levels: Richardson with the observed order.
+# Rounded necks (ρ = 0.15 R, given explicitly so the study does not move with the default).
 name: accuracy-linear
 geometry: {family: linear, k: 1.7, n: 1}
 loading: {lambda_max: 1.2, steps: 2}
-mesh: {h: 0.6}
-convergence: {levels: 3, ratio: 1.5}
+mesh: {h: 0.6, h_far: 2.0, neck_fillet: 0.15}
+solver: {mechanics: direct}
+convergence: {levels: 3, nested: true}

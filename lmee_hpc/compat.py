@@ -24,10 +24,13 @@ ScalarType = PETSc.ScalarType
 
 
 def element(mesh, family: str, degree: int, shape: tuple[int, ...] = ()):
-    """A Lagrange-type element on the mesh's cell (scalar if ``shape == ()``)."""
+    """An element on the mesh's cell: Lagrange-type (scalar if ``shape == ()``, else a vector
+    or tensor of them) or a vector-valued family such as ``"RT"`` (Raviart–Thomas, degree 1 =
+    lowest order in both releases), whose value shape is its own."""
     if _NEW:
         import basix.ufl
-        return basix.ufl.element(family, mesh.topology.cell_name(), degree, shape=shape)
+        return basix.ufl.element(family, mesh.topology.cell_name(), degree,
+                                 shape=shape if shape else None)
     import ufl
     if shape:
         return ufl.VectorElement(family, mesh.ufl_cell(), degree, dim=shape[0])
