@@ -16,7 +16,7 @@ if TYPE_CHECKING:  # pragma: no cover
 
 _STEP_FIELDS = ("lam", "omega", "dR", "stress", "stress_dimless", "min_det_f",
                 "lm_volume_change", "newton_iterations", "cutbacks", "electro_iterations",
-                "krylov_iterations")
+                "krylov_iterations", "omega_upper")
 
 
 def arrays_path(root: Path, run_id: str) -> Path:
@@ -45,7 +45,8 @@ def _put(group, name: str, value: Any) -> None:
 def write_arrays(path: Path, run_id: str, result: "RunResult") -> Path:
     """Write the run's arrays to ``path`` atomically (temporary name, then ``os.replace``).
 
-    Contents: ``/steps/<field>`` (one value per accepted step), ``/steps/lm_pressure`` and
+    Contents: ``/steps/<field>`` (one value per accepted step; ``omega_upper``, the dual bound
+    of Ω, is NaN unless the run asked for it), ``/steps/lm_pressure`` and
     ``/steps/lm_pressure_spread`` (steps × clusters, NaN-padded), ``/neck_radii`` (in R), and
     ``/fields/...`` when the run produced fields (only if ``outputs.fields``; the layout is
     described in :mod:`lmee_hpc.store.xdmf`, which writes the XDMF files that view them).

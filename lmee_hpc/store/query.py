@@ -190,8 +190,10 @@ _INF = math.inf
 def curve_rows(store: Store, jobs: Iterable[str] = (), families: Iterable[str] = (),
                states: Iterable[str] = (), where: str | None = None) -> list[dict[str, Any]]:
     """Curve points of the selected runs: run_id, job_id, params, step, lambda, dR (ΔΩ/Ω0),
-    omega (ohm), stress (nominal, Pa), stress_dimless (P/μ), and the run's error_estimate and
-    error_method."""
+    omega (ohm), stress (nominal, Pa), stress_dimless (P/μ), the run's error_estimate and
+    error_method, and where the run asked for ``outputs.resistance_bounds`` the dual upper bound
+    omega_upper (ohm; ``omega`` is the lower one) and the interval dR_low … dR_high of ΔΩ/Ω0
+    (None otherwise)."""
     with store.read() as s:
         q = (select(JobRun.job_id, JobRun.params, CurvePoint.run_id, CurvePoint.step,
                     CurvePoint.lam, CurvePoint.dR, CurvePoint.omega, CurvePoint.stress,
@@ -204,10 +206,40 @@ def curve_rows(store: Store, jobs: Iterable[str] = (), families: Iterable[str] =
             q = q.where(c)
         q = q.order_by(Job.created_at, JobRun.position, CurvePoint.step)
         rows = s.execute(q).all()
-    return [{"run_id": r[2], "job_id": r[0], "params": r[1], "step": r[3], "lambda": r[4],
-             "dR": _finite(r[5]), "omega": _finite(r[6]), "stress": _finite(r[7]),
-             "stress_dimless": _finite(r[8]), "error_estimate": _finite(r[9]),
-             "error_method": r[10]} for r in rows]
+    bounds = _step_bounds(store, {r[2] for r in rows})
+    out = []
+    for r in rows:
+        b = bounds.get(r[2], {})
+        lo_hi = b.get(round(r[4], 12), {})
+        out.append({"run_id": r[2], "job_id": r[0], "params": r[1], "step": r[3],
+                    "lambda": r[4], "dR": _finite(r[5]), "omega": _finite(r[6]),
+                    "stress": _finite(r[7]), "stress_dimless": _finite(r[8]),
+                    "error_estimate": _finite(r[9]), "error_method": r[10],
+                    "omega_upper": lo_hi.get("omega_upper"), "dR_low": lo_hi.get("dR_low"),
+                    "dR_high": lo_hi.get("dR_high")})
+    return out
+
+
+def _step_bounds(store: Store, run_ids: set[str]) -> dict[str, dict[float, dict[str, float]]]:
+    """Per run and λ, the dual bound of Ω and the interval of ΔΩ/Ω0 (record
+    ``resistance_bounds``; only runs that asked for them)."""
+    if not run_ids:
+        return {}
+    path = Result.record["resistance_bounds"]
+    with store.read() as s:
+        found = s.execute(select(Result.run_id, path).where(Result.run_id.in_(run_ids))).all()
+    out: dict[str, dict[float, dict[str, float]]] = {}
+    for rid, b in found:
+        if isinstance(b, str):
+            b = json.loads(b) if b and b != "null" else None
+        if not isinstance(b, dict) or "omega0" not in b:
+            continue
+        per = {1.0: {"omega_upper": b["omega0"][1], "dR_low": 0.0, "dR_high": 0.0}}
+        for st in b.get("steps", []):
+            per[round(st["lambda"], 12)] = {"omega_upper": st["omega"][1],
+                                            "dR_low": st["dR"][0], "dR_high": st["dR"][1]}
+        out[rid] = per
+    return out
 
 
 # t_{0.975, ν} for the 95 % confidence interval of a mean from ν + 1 samples.

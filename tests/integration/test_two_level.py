@@ -60,3 +60,8 @@ def test_nested_two_level_gives_every_quantity_an_error_and_query_shows_it(tmp_p
                              "gauge_factor,gauge_factor_error", "--where",
                              "gauge_factor_error < 1", cwd=tmp_path).stdout)
     assert len(picked) == 1 and set(picked[0]) >= {"gauge_factor", "gauge_factor_error"}
+    pts = json.loads(lmee("query", "--db", url, "--curves", "--format", "json",
+                          cwd=tmp_path).stdout)
+    assert [p["lambda"] for p in pts] == pytest.approx([1.0, 1.1])
+    for p in pts:  # the bound per step: Ω_h ≤ Ω_up, ΔΩ/Ω0 inside its interval
+        assert p["omega"] <= p["omega_upper"] and p["dR_low"] <= p["dR"] <= p["dR_high"]
