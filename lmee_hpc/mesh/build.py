@@ -286,7 +286,7 @@ def _build_model(gmsh, scene: Scene, opts: MeshOptions, lo, hi, rings: list, sta
     gmsh.option.setNumber("Mesh.Optimize", 1)
     try:
         gmsh.model.mesh.generate(3)
-        refine(gmsh, opts.refine, opts.order)
+        info["refine"] = refine(gmsh, opts.refine, opts.order)
     except Exception as exc:  # gmsh raises a bare Exception with its log line
         raise MeshFailed(f"gmsh could not mesh the scene: {exc}", check="generate") from exc
     stages["generate"] = time.perf_counter() - t3
