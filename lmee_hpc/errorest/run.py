@@ -70,10 +70,10 @@ def two_level_method(order: float = FORMAL_ORDER, nested: bool = False) -> str:
     return f"two_level{'_nested' if nested else ''}(p={order:g})"
 
 
-def study_method(n_levels: int, order: float = FORMAL_ORDER) -> str:
+def study_method(n_levels: int, order: float = FORMAL_ORDER, nested: bool = False) -> str:
     """The method label of a study of ``n_levels`` levels (before any refusal)."""
     if n_levels == 2:
-        return two_level_method(order)
+        return two_level_method(order, nested)
     return "least_squares" if n_levels >= 4 else "richardson"
 
 
@@ -93,8 +93,8 @@ def quantity(lambda_max: float | None) -> str:
     return "omega0" if lambda_max is None or lambda_max == 1.0 else "dR_at_lambda_max"
 
 
-def estimate(h: Sequence[float], values: Sequence[float | None], n_planned: int | None = None
-             ) -> tuple[Richardson, str]:
+def estimate(h: Sequence[float], values: Sequence[float | None], n_planned: int | None = None,
+             nested: bool = False) -> tuple[Richardson, str]:
     """Error estimate of every level of a study from the levels' mesh sizes and values.
 
     Args:
@@ -103,12 +103,13 @@ def estimate(h: Sequence[float], values: Sequence[float | None], n_planned: int 
         n_planned: the study's planned number of levels; 2 selects the two-level estimate with
             :data:`FORMAL_ORDER`, 3 the observed-order Richardson extrapolation, 4 or more the
             least-squares fit.
+        nested: the levels refine one mesh (labels a two-level estimate ``two_level_nested``).
 
     Returns:
         (the estimator's outcome, the ``error_method`` label).
     """
     n = len(h) if n_planned is None else min(n_planned, len(h))
-    base = study_method(2 if (n_planned == 2 or len(h) == 2) else n)
+    base = study_method(2 if (n_planned == 2 or len(h) == 2) else n, nested=nested)
     if any(v is None for v in values):
         est = Richardson(ok=False, reason="the quantity is missing on some level",
                          code="missing-value", errors=[None] * len(values), h=list(h),
@@ -144,7 +145,7 @@ def estimate_all(h: Sequence[float], rows: Sequence[Any], n_planned: int | None 
             continue
         if name == "dR_at_lambda_max" and all(v == 0.0 for v in vals):
             continue  # λ_max = 1: no load step
-        out[name] = estimate(h, vals, n_planned)
+        out[name] = estimate(h, vals, n_planned, nested)
     return out
 
 

@@ -110,9 +110,10 @@ def study_estimates(st: dict[str, Any], n_planned: int | None, nested: bool = Fa
         if missing and len(lv) < 3:
             e = _refuse(f"incomplete study: {len(lv)} of {n_planned} levels DONE", hs,
                         [math.nan if v is None else v for v in vals], "incomplete")
-            out[key] = (e, errorest.method_label(errorest.study_method(n_planned), e))
+            out[key] = (e, errorest.method_label(errorest.study_method(n_planned,
+                                                                            nested=nested), e))
             continue
-        e, label = errorest.estimate(hs, vals, n_planned if not missing else len(lv))
+        e, label = errorest.estimate(hs, vals, n_planned if not missing else len(lv), nested)
         if e.code == "missing-value":
             e.reason = f"{key} missing on some level"
         if missing and e.ok:

@@ -164,8 +164,8 @@ def write(session, st: Study, cache: dict | None = None) -> bool:
     h = [m[2] if math.isfinite(m[2]) else float(res[m[1]].h) for m in st.members]
     rows = [res[m[1]] for m in st.members]
     every = errorest.estimate_all(h, rows, st.n_planned, st.nested)
-    est, method = every.get(name) or errorest.estimate(h, [_finite(getattr(r, name))
-                                                           for r in rows], st.n_planned)
+    est, method = every.get(name) or errorest.estimate(
+        h, [_finite(getattr(r, name)) for r in rows], st.n_planned, st.nested)
     for i, (level, rid, _) in enumerate(st.members):
         if _outranked(session, rid, st, cache):
             continue
