@@ -23,7 +23,8 @@ and the headline one (:func:`quantity`: ΔΩ/Ω0 at λ_max, or Ω0 for λ_max = 
   :attr:`~lmee_hpc.errorest.extrapolation.Richardson.code`, e.g. ``non-monotone``,
   ``order-out-of-range``, ``no-difference``); no number.
 * ``"two_level-failed: <FAILURE_CLASS>"``: the coarse solve of a two-level estimate failed (the
-  run itself stands); no number.
+  run itself stands); no number. A nested two-level estimate without a number is labelled
+  ``"nested-refused: <code>"`` or ``"nested-failed: <FAILURE_CLASS>"``.
 * NULL (shown ``none``): no estimate was asked for, the study is not complete yet, or the
   sample does not percolate (Ω = ∞: nothing to estimate).
 
@@ -78,11 +79,14 @@ def study_method(n_levels: int, order: float = FORMAL_ORDER, nested: bool = Fals
 
 
 def method_label(base: str, est: Richardson | None = None, failure: str | None = None) -> str:
-    """``base``, ``base-refused: <code>`` or ``base-failed: <class>``, cut to the column width."""
+    """``base``, ``base-refused: <code>`` or ``<method>-failed: <class>``, cut to the column
+    width. A nested two-level estimate that has no number is labelled ``nested-refused: …`` /
+    ``nested-failed: …`` (its full name and the code would not fit the column)."""
+    head = "nested" if base.startswith("two_level_nested") else None
     if failure is not None:
-        label = f"{base.split('(')[0].replace('_nested', '')}-failed: {failure}"
+        label = f"{head or base.split('(')[0]}-failed: {failure}"
     elif est is not None and not est.ok:
-        label = f"{base}-refused: {est.code or 'refused'}"
+        label = f"{head or base}-refused: {est.code or 'refused'}"
     else:
         label = base
     return label[:METHOD_WIDTH]

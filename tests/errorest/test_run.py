@@ -45,6 +45,12 @@ def test_labels_fit_the_column():
     assert labels[-1] == "two_level-failed: LINEAR_SOLVER_FAILED"
     assert all(len(x) <= errorest.METHOD_WIDTH for x in labels)
     assert errorest.two_level_method() == "two_level(p=2)"
+    nested = errorest.two_level_method(nested=True)
+    assert nested == "two_level_nested(p=2)"
+    long = dataclasses.replace(est, code="order-out-of-range")
+    assert errorest.method_label(nested, long) == "nested-refused: order-out-of-range"
+    assert errorest.method_label(nested, failure="LINEAR_SOLVER_FAILED") == \
+        "nested-failed: LINEAR_SOLVER_FAILED"
 
 
 def test_study_estimate_missing_value_is_refused():
