@@ -1,7 +1,8 @@
 # Convergence study (linear chain, k = 1.7, n = 1) for `lmee report accuracy --job accuracy-linear`:
 # 3 nested levels — the level-0 gmsh mesh (h = 0.6 R at the liquid metal, h_far = 2 R)
 # refined once more per level (h = 0.6, 0.3, 0.15 R), the new surface nodes on
-# the droplet, rim and box surfaces — so each level contains the last and the estimate of
+# the droplet, rim and box surfaces (rim cells ≤ ρ on every level, mesh.rim_size) — so
+# each level contains the last and the estimate of
 # Ω0, ΔΩ/Ω0 and G is discretisation error, not mesh noise (docs/accuracy.md).
 # Three levels: Richardson with the observed order.
 # Rounded necks (ρ = 0.15 R, given explicitly so the study does not move with the default).

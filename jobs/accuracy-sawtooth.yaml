@@ -1,7 +1,8 @@
 # Convergence study (sawtooth, k = 1.7, θ = 40°, n = 2) for `lmee report accuracy --job accuracy-sawtooth`:
 # 2 nested levels — the level-0 gmsh mesh (h = 0.6 R at the liquid metal, h_far = 2 R)
 # refined once more per level (h = 0.6, 0.3 R), the new surface nodes on
-# the droplet, rim and box surfaces — so each level contains the last and the estimate of
+# the droplet, rim and box surfaces (rim cells ≤ ρ on every level, mesh.rim_size) — so
+# each level contains the last and the estimate of
 # Ω0, ΔΩ/Ω0 and G is discretisation error, not mesh noise (docs/accuracy.md).
 # Two levels: the two-level nested estimate (order 2, as the three-level studies observe);
 # a third level costs 8× the second.

@@ -221,7 +221,9 @@ def two_level(spec: "SceneSpec", scene, comm, result: "RunResult",
     h_f = mesh.h_effective
     h_c = COARSEN * h_f
     if nested:
-        coarse_mesh = mesh.model_copy(update={"refine": mesh.refine - 1})
+        # the same base mesh: the rim cap of the refined run, also on its coarse level
+        coarse_mesh = mesh.model_copy(update={"refine": mesh.refine - 1,
+                                              "rim_size": mesh.rim_cap})
         extra: dict[str, Any] = {"refine": [mesh.refine, mesh.refine - 1]}
     else:
         coarse_mesh = mesh.model_copy(update={"h": h_c, "h_far": max(mesh.h_far, h_c)})

@@ -142,6 +142,9 @@ def _mesh_sizes(gmsh, opts: MeshOptions, interface_surfaces: list[int], rings):
         c = np.asarray(ring.origin) + ring.x_i * np.asarray(ring.axis)
         waist = ring.centre[1] - ring.rho if ring.rho > 0.0 else ring.a
         size = min(opts.neck_refinement * opts.h, max(0.5 * waist, 0.02))
+        if opts.rim_cap is not None and ring.rho > 0.0:
+            # refined meshes: a rim resolved by its cells takes its new nodes without folding
+            size = min(size, opts.rim_cap * ring.rho)
         if size >= opts.h * 0.999:
             continue
         reach = ring.a

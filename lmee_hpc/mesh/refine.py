@@ -10,12 +10,15 @@ become nodes), so level i + 1 contains level i and the mesh size halves exactly.
 gmsh's refinement (``gmsh.model.mesh.refine``) makes the new nodes at the straight edge
 midpoints; :func:`snap` then moves each node that lies on a curve or surface of the CAD model
 to the closest point of that curve or surface (``gmsh.model.getClosestPoint``): the refined
-liquid-metal surface lies on the droplets, the neck rims (fillets) and the box faces, whatever
-their shape, and the geometry converges with the mesh (the volume lost to faceting falls by 4×
-per level). Interior nodes stay at the straight midpoints. A move that would fold a cell (a
-flat cell at a coarse, strongly curved surface) is shortened, and completed at a later level. Checked on gmsh 4.8 (Debian 12) and
-4.13 (Debian 13) by tests/mesh/test_refine.py: every new node of the LM surface of two fused
-spheres with a filleted neck lies on its CAD surface to gmsh's projection tolerance.
+liquid-metal surface lies on the droplets, the neck rims (rings of revolution) and the box
+faces, whatever their shape, and the geometry converges with the mesh (the volume lost to
+faceting falls by 4× per level). Interior nodes stay at the straight midpoints. A move that
+would fold a cell (a flat cell at a coarse, strongly curved surface) is shortened, and tried
+again at the next level. A rim of radius ρ needs cells of about ρ for that not to happen
+(``mesh.rim_size``, which refined meshes and nested studies set). Checked on gmsh 4.8
+(Debian 12) and 4.13 (Debian 13) by tests/mesh/test_refine.py: every new node of the LM surface
+of a chain with its default rims, and of two spheres with an OCC-filleted neck, lies on its CAD
+surface.
 
 With ``order = 2`` the cells are made second-order after the refinement (``setOrder(2)``): the
 edge nodes of the refined mesh are then placed on the CAD surfaces too (curved cells).

@@ -45,7 +45,8 @@ from pydantic import BaseModel, Field, ValidationError, create_model, field_vali
 
 from .. import RESULT_FORMAT_VERSION
 from ..errors import SpecInvalid
-from .scene import Loading, Material, MeshOptions, Outputs, SceneSpec, SolverOptions, Strict
+from .scene import (NESTED_RIM_SIZE, Loading, Material, MeshOptions, Outputs, SceneSpec,
+                    SolverOptions, Strict)
 
 log = logging.getLogger(__name__)
 
@@ -294,6 +295,9 @@ class JobSpec(Strict):
                 doc[path[0]][path[1]] = value
             if level is not None:  # the study gives every level its estimate: no coarse solve
                 doc["outputs"].pop("error_estimate", None)
+                if self.convergence.nested and self.mesh.rim_size is None:
+                    # one base mesh for all levels, level 0 included: a refined mesh's rim cap
+                    doc["mesh"]["rim_size"] = NESTED_RIM_SIZE
             label = ", ".join(f"{names[p]}={v!r}" for p, v in overrides.items())
             where = f"run {index + 1} of {len(combos)}" + (f" ({label})" if label else "")
             try:

@@ -233,6 +233,15 @@ class Loading(Strict):
         return v
 
 
+#: Largest element size on a rim, in units of its ρ, of meshes that are refined (mesh.refine ≥ 1,
+#: nested studies). Measured at h = 0.6 R, ρ = 0.15 R: with the neck size alone (0.29 R ≈ 2ρ)
+#: 36 of 121 new rim nodes of the linear chain's second refinement could only move part of the
+#: way onto the rim (a gap of 0.013 R left); with ≤ 1.5ρ the chain's all reach it, but 45 of 122
+#: on the oblique necks of the three-droplet custom scene do not; with ≤ 1.0ρ every rim node of
+#: both does, at 2.4× the nodes of the chain's second refinement.
+NESTED_RIM_SIZE = 1.0
+
+
 class MeshOptions(Strict):
     h: float = Field(0.3, gt=0, le=5, description="element size at liquid-metal surfaces, in R")
     h_far: float = Field(1.0, gt=0, le=20, description="element size far from the droplets, in R")
@@ -257,18 +266,36 @@ class MeshOptions(Strict):
                                     "boundary nodes on the CAD surfaces, so the element sizes "
                                     "are h/2^refine, h_far/2^refine (nested levels of one mesh)")
 
+    rim_size: float | None = Field(
+        None, gt=0, le=10,
+        description="largest element size on a rounded neck's rim before refinement, as a "
+                    "multiple of that rim's ρ (default: none, unless mesh.refine ≥ 1, then "
+                    "1.0). A rim coarser than its ρ cannot take its refined nodes: moving them "
+                    "onto the rim would fold cells, so its geometry would not converge with the "
+                    "levels. Nested studies set it on every level")
+
     @property
     def h_effective(self) -> float:
         """Element size at the liquid-metal surfaces after the refinements, in R."""
         return self.h / 2 ** self.refine
 
+    @property
+    def rim_cap(self) -> float | None:
+        """The rim size cap the mesher applies (multiple of ρ), or None for none."""
+        if self.rim_size is not None:
+            return self.rim_size
+        return NESTED_RIM_SIZE if self.refine >= 1 else None
+
     @model_serializer(mode="wrap")
     def _omit_no_refinement(self, handler):
-        # Left out at its default (no refinement), so the canonical JSON and the id of every
-        # run without it is what it was before the option existed.
+        # Left out at their defaults (no refinement, no rim cap), so the canonical JSON and the
+        # id of every run without them is what it was before the options existed.
         d = handler(self)
-        if isinstance(d, dict) and d.get("refine") == 0:
-            d.pop("refine")
+        if isinstance(d, dict):
+            if d.get("refine") == 0:
+                d.pop("refine")
+            if d.get("rim_size") is None:
+                d.pop("rim_size", None)
         return d
 
 

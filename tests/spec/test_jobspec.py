@@ -64,6 +64,23 @@ def test_convergence_levels_divide_h():
     assert [p.params["level"] for p in plans] == [0, 1, 2]
 
 
+def test_nested_levels_refine_one_base_mesh_with_its_rim_cap():
+    """Every nested level, level 0 (mesh.refine = 0) included, gets the rim cap of a refined
+    mesh, so all levels refine the same base mesh; without a study the cap stays out of the
+    canonical JSON (run ids unchanged) unless the mesh is refined."""
+    from lmee_hpc.spec.scene import NESTED_RIM_SIZE, MeshOptions
+
+    plans = J(mesh={"h": 0.6}, convergence={"levels": 3, "nested": True}).expand()
+    assert [p.scene.mesh.refine for p in plans] == [0, 1, 2]
+    assert [p.scene.mesh.rim_size for p in plans] == [NESTED_RIM_SIZE] * 3
+    assert [p.params["level"] for p in plans] == [0, 1, 2] and "mesh.rim_size" not in plans[0].params
+    assert "rim_size" not in MeshOptions().model_dump(mode="json")
+    assert MeshOptions().rim_cap is None and MeshOptions(refine=1).rim_cap == NESTED_RIM_SIZE
+    assert MeshOptions(refine=1, rim_size=2.0).rim_cap == 2.0
+    kept = J(mesh={"h": 0.6, "rim_size": 0.5}, convergence={"levels": 2, "nested": True}).expand()
+    assert [p.scene.mesh.rim_size for p in kept] == [0.5, 0.5]
+
+
 def test_seeds_need_a_stochastic_family():
     with pytest.raises(SpecInvalid, match="seeds: family 'linear' is deterministic"):
         J(seeds=[1, 2])
