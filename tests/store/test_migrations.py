@@ -210,9 +210,12 @@ def test_schema2_database_is_upgraded_in_place_and_keeps_its_runs(old_db, tmp_pa
         (bak,) = tmp_path.glob("lmee.db.before-*.bak")
         assert migrate.current(f"sqlite:///{bak}").status == "older"
 
-    # `lmee query` answers as the old lmee did, plus the result format.
+    # `lmee query` answers as the old lmee did, plus the result format and the per-quantity
+    # error columns (read from the record: empty for runs that never had them).
     rows = json.loads(lmee("query", "--db", old_db, "--format", "json").stdout)
     assert [r.pop("result_format") for r in rows] == [1, 1, 1, 1]
+    from lmee_hpc.store.query import RECORD_COLUMNS
+    assert [[r.pop(k) for k in RECORD_COLUMNS] for r in rows] == [[None] * len(RECORD_COLUMNS)] * 4
     assert rows == json.loads((DATA / "query.json").read_text())
 
     # And it works on: a new job, submit → worker → query. The old queued run is run too while
