@@ -211,6 +211,7 @@ def solve_scene(spec: SceneSpec, scene, comm: MPI.Comm = MPI.COMM_WORLD, progres
         if dual is not None:
             dual.destroy()
     warnings.extend(_lowered_rims_warning(ms.rims, spec.mesh.neck_fillet))
+    warnings.extend(_short_snap_warning(ms.info.get("refine")))
     if need_mechanics:
         warnings.extend(_thin_neck_warning(scene, ms.rims))
     fields = recorder.fields() if recorder is not None else {}
@@ -259,6 +260,7 @@ def solve_scene(spec: SceneSpec, scene, comm: MPI.Comm = MPI.COMM_WORLD, progres
                 "max_lm_pressure_spread": max((max(s.lm_pressure_spread, default=0.0)
                                                for s in steps), default=0.0),
                 "electro_direct_fallbacks": es.fallbacks,
+                **({"refinement": ms.info["refine"]} if spec.mesh.refine else {}),
                 "stability": stability,
                 "resistance_bound": "Ω_h ≤ Ω (conforming energy: conductance over-estimated)"},
         fields=fields, warnings=warnings, neck_rims=neck_rims(ms.rims),
@@ -304,6 +306,18 @@ def _thin_neck_warning(scene, rims) -> list[str]:
             f"{min(thin):.3g} R) and have sharp rims: there ΔΩ/Ω0 depends on the rim and does "
             "not converge under neck refinement; rounded rims (mesh.neck_fillet, the default "
             "0.15 R) give a converged answer"]
+
+
+def _short_snap_warning(stats) -> list[str]:
+    """A warning when refinement left surface nodes short of their CAD surface
+    (:func:`lmee_hpc.mesh.refine.snap`): there the geometry does not converge with the levels."""
+    if not stats or not stats.get("partly_snapped"):
+        return []
+    return [f"mesh.refine: {stats['partly_snapped']} of "
+            f"{stats['partly_snapped'] + stats['snapped']} new surface nodes of the last "
+            f"refinement stop up to {stats['max_gap']:.2g} R short of their CAD surface (moving "
+            "them onto it would fold cells); a finer base mesh (mesh.h, mesh.rim_size at rims) "
+            "lets them reach it"]
 
 
 def _lowered_rims_warning(rims, asked: float) -> list[str]:

@@ -150,8 +150,9 @@ class Convergence(Strict):
     nested: bool = Field(False, description="level i is the mesh of level 0 (made with mesh.h, "
                                             "h_far) refined i times more (mesh.refine + i): "
                                             "nested meshes, ratio exactly 2, new boundary nodes "
-                                            "on the CAD surfaces; false: a new mesh per level "
-                                            "with mesh.h / ratio**i")
+                                            "on the CAD surfaces, rim cells ≤ mesh.rim_size × ρ "
+                                            "on every level; false: a new mesh per level with "
+                                            "mesh.h / ratio**i")
 
     @model_validator(mode="after")
     def _nested_ratio(self):

@@ -31,6 +31,10 @@ def _levels(order):
                            h=0.6, mesh={"h_far": 2.0, "refine": refine, "order": order}),
                       MPI.COMM_WORLD)
         assert r.h == pytest.approx(0.6 / 2 ** refine)
+        if refine:  # every new surface node reached the cylinder: no warning
+            assert r.checks["refinement"]["partly_snapped"] == 0
+            assert r.checks["refinement"]["snapped"] > 0
+            assert not [w for w in r.warnings if w.startswith("mesh.refine")]
         out.append(r.omega0_dimless)
     return [0.6, 0.3, 0.15], out
 
