@@ -265,7 +265,6 @@ class MeshOptions(Strict):
                                     "each splits every tetrahedron into 8 and puts the new "
                                     "boundary nodes on the CAD surfaces, so the element sizes "
                                     "are h/2^refine, h_far/2^refine (nested levels of one mesh)")
-
     rim_size: float | None = Field(
         None, gt=0, le=10,
         description="largest element size on a rounded neck's rim before refinement, as a "
@@ -394,4 +393,9 @@ class SceneSpec(Strict):
                              "carries its own (error_method), drop this option")
         if self.solver.link_law != "affine" and not net:
             raise ValueError("solver.link_law: only used by solver.model: network")
+        terminals = self.geometry.family in ("pair", "contact")  # electrodes inside droplets
+        if self.outputs.resistance_bounds and (net or terminals):
+            raise ValueError("outputs.resistance_bounds: the dual bound needs the end faces as "
+                             "electrodes and a mesh; the network model and the pair and contact "
+                             "families (terminals inside droplets) have no such bound")
         return self

@@ -81,6 +81,12 @@ def test_nested_levels_refine_one_base_mesh_with_its_rim_cap():
     assert [p.scene.mesh.rim_size for p in kept] == [0.5, 0.5]
 
 
+@pytest.mark.parametrize("geometry", [{"family": "pair"}, {"family": "contact"}])
+def test_resistance_bounds_refused_where_the_electrodes_are_not_end_faces(geometry):
+    with pytest.raises(SpecInvalid, match="outputs.resistance_bounds"):
+        J(geometry=geometry, outputs={"resistance_bounds": True}).expand()
+
+
 def test_seeds_need_a_stochastic_family():
     with pytest.raises(SpecInvalid, match="seeds: family 'linear' is deterministic"):
         J(seeds=[1, 2])
