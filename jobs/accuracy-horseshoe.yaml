@@ -7,7 +7,8 @@
 # Two levels: the two-level nested estimate (order 2, as the three-level studies observe);
 # a third level costs 8× the second.
 # Rounded necks (ρ = 0.15 R, given explicitly so the study does not move with the default).
-# λ_max = 1.1 in one step (its second step to 1.2 needs cut-backs on these meshes).
+# λ_max = 1.1 in one step (with sharp necks its second step to 1.2 needed cut-backs on these
+# meshes).
 name: accuracy-horseshoe
 geometry: {family: horseshoe, k1: 1.7, k2: 1.7, theta1: 90.0, theta2: 80.0, periods: 1}
 loading: {lambda_max: 1.1, steps: 1}
