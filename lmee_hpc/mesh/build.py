@@ -32,6 +32,7 @@ from ..geometry.scene import Scene
 from ..spec.scene import MeshOptions
 from . import tags as T
 from .lm import CLEARANCE_OK, SEAM_OK, add_rims, fuse_cluster, sphere_frames
+from .refine import refine
 
 #: relative tolerance of the CAD volume checks (OCC's mass properties are accurate to ~1e-9).
 CAD_VOLUME_RTOL = 1e-6
@@ -141,6 +142,9 @@ def _mesh_sizes(gmsh, opts: MeshOptions, interface_surfaces: list[int], rings):
         c = np.asarray(ring.origin) + ring.x_i * np.asarray(ring.axis)
         waist = ring.centre[1] - ring.rho if ring.rho > 0.0 else ring.a
         size = min(opts.neck_refinement * opts.h, max(0.5 * waist, 0.02))
+        if opts.rim_cap is not None and ring.rho > 0.0:
+            # refined meshes: a rim resolved by its cells takes its new nodes without folding
+            size = min(size, opts.rim_cap * ring.rho)
         if size >= opts.h * 0.999:
             continue
         reach = ring.a
@@ -281,10 +285,11 @@ def _build_model(gmsh, scene: Scene, opts: MeshOptions, lo, hi, rings: list, sta
     stages["checks"] = t3 - t2
     gmsh.option.setNumber("Mesh.Algorithm", 6)
     gmsh.option.setNumber("Mesh.Algorithm3D", 1)
-    gmsh.option.setNumber("Mesh.ElementOrder", opts.order)
+    gmsh.option.setNumber("Mesh.ElementOrder", 1 if opts.refine else opts.order)
     gmsh.option.setNumber("Mesh.Optimize", 1)
     try:
         gmsh.model.mesh.generate(3)
+        info["refine"] = refine(gmsh, opts.refine, opts.order)
     except Exception as exc:  # gmsh raises a bare Exception with its log line
         raise MeshFailed(f"gmsh could not mesh the scene: {exc}", check="generate") from exc
     stages["generate"] = time.perf_counter() - t3
@@ -383,7 +388,10 @@ def check_mesh_volumes(ms: MeshedScene, opts: MeshOptions) -> None:
     total = sum(v.values())
     box = ms.volumes["box"]
     if abs(total - box) > 1e-9 * box:
-        raise MeshFailed(f"mesh volume {total:.9g} does not fill the box {box:.9g} (R³)",
+        hint = ("; the refinement moved new surface nodes past their neighbours (the base "
+                "mesh is too coarse for the surface's curvature: lower mesh.h)"
+                if opts.refine else "")
+        raise MeshFailed(f"mesh volume {total:.9g} does not fill the box {box:.9g} (R³){hint}",
                          check="mesh box volume")
     v_lm = sum(v[t] for t in ms.lm_clusters)
     exact = ms.volumes["lm_exact"]

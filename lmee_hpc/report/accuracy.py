@@ -1,179 +1,18 @@
-"""Richardson extrapolation of a mesh-convergence study, and ``lmee report accuracy``.
+"""``lmee report accuracy``: the convergence studies of the store as tables and a plot.
 
-The estimator (:func:`richardson`) uses NumPy only; the report (:func:`accuracy_report`) reads the
-store and imports matplotlib (Agg) inside the function. Nothing here imports MPI, PETSc or DOLFINx.
-
-The maths
----------
-A quantity f computed on a mesh of size h behaves, in the asymptotic range, as
-
-    f(h) = f∞ + C h^p + o(h^p).
-
-Take the three finest levels h1 < h2 < h3 (level 1 finest) with values f1, f2, f3. With a constant
-ratio r = h2/h1 = h3/h2 the observed order is
-
-    p = ln((f3 − f2)/(f2 − f1)) / ln r
-
-(the differences of the coarser pair over those of the finer pair), the extrapolated value is
-
-    f∞ = f1 + (f1 − f2)/(r^p − 1),
-
-and the error estimate of level i is |f_i − f∞|. When the ratio is not constant (r21 = h2/h1,
-r32 = h3/h2 differ), p solves the fixed-point equation of Celik et al. (2008, "Procedure for
-estimation and reporting of uncertainty due to discretization in CFD applications"):
-
-    p = |ln|e32/e21| + ln((r21^p − s)/(r32^p − s))| / ln r21,   s = sign(e32/e21),
-
-with e21 = f2 − f1, e32 = f3 − f2; it is solved by iteration and f∞ = f1 + (f1 − f2)/(r21^p − 1).
-
-With exactly two levels no order can be observed; :func:`richardson` then needs
-``formal_order`` (the order the discretisation should reach, e.g. 2 for the resistance from P2
-potentials on a P1 geometry once the geometry error dominates) and returns the two-level estimate
-f∞ = f1 + (f1 − f2)/(r^p − 1) with that p, marked ``method="two_level"``. It trusts the order
-blindly: use it only as a rough size of the error.
-
-When the estimate is not trustworthy
-------------------------------------
-* The differences f1 − f2 and f2 − f3 change sign (oscillating, non-monotone convergence): the
-  meshes are not in the asymptotic range and no order can be defined. The estimator refuses.
-* The observed order is outside a plausible range (default 0.5 ≤ p ≤ 6): the levels are
-  pre-asymptotic, or the differences are at round-off / solver-tolerance level, so the ratio of
-  differences is noise. The estimator refuses.
-* The differences are zero (to relative 1e-14): nothing to extrapolate; refused with that reason.
-* Fewer than three levels and no formal order: refused.
-* Even when accepted, the estimate assumes one dominant error term. Unstructured meshes refined
-  by changing the target size h are not nested, so the "ratio" is only nominal and the estimate
-  carries the mesh generator's noise; the error of the coarsest level in particular may be
-  under- or over-estimated. Treat the numbers as an order of magnitude with one significant digit.
+The estimators live in :mod:`lmee_hpc.errorest.extrapolation` (NumPy only), below the pipeline
+that also uses them; this module reads the store and imports matplotlib (Agg) inside the
+function. Nothing here imports MPI, PETSc or DOLFINx.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Iterable, Sequence
+from typing import Any, Iterable
 
-import numpy as np
-
-#: Observed orders outside this range are taken as "not in the asymptotic range".
-P_MIN, P_MAX = 0.5, 6.0
-
-
-@dataclass
-class Richardson:
-    """Outcome of :func:`richardson`.
-
-    Attributes:
-        ok: True when an extrapolation was made.
-        reason: why not (``ok`` False), else "".
-        code: the reason as a short tag (``non-monotone``, ``order-out-of-range``,
-            ``no-difference``, ``too-few-levels``, ``bad-mesh-sizes``, ``non-finite``, or the
-            caller's own), else "".
-        method: "richardson" (three or more levels), "two_level" (assumed order), or None.
-        order: observed (or assumed) order p.
-        limit: extrapolated value f∞.
-        errors: |f_i − f∞| per level, in the order the levels were given.
-        h: the mesh sizes, in the order given.
-        values: the values, in the order given.
-    """
-
-    ok: bool
-    reason: str = ""
-    code: str = ""
-    method: str | None = None
-    order: float | None = None
-    limit: float | None = None
-    errors: list[float | None] = field(default_factory=list)
-    h: list[float] = field(default_factory=list)
-    values: list[float] = field(default_factory=list)
-
-
-def _refuse(reason: str, h, f, code: str = "refused") -> Richardson:
-    return Richardson(ok=False, reason=reason, code=code, errors=[None] * len(f), h=list(h),
-                      values=list(f))
-
-
-def _solve_order(e21: float, e32: float, r21: float, r32: float) -> float:
-    """Observed order for a non-constant ratio (fixed-point iteration of Celik et al. 2008)."""
-    q = e32 / e21
-    s = 1.0 if q > 0 else -1.0
-    p = abs(math.log(abs(q))) / math.log(r21)
-    for _ in range(200):
-        num, den = r21 ** p - s, r32 ** p - s
-        if num <= 0 or den <= 0:
-            break
-        p_new = abs(math.log(abs(q)) + math.log(num / den)) / math.log(r21)
-        if abs(p_new - p) < 1e-14 * max(1.0, p):
-            return p_new
-        p = p_new
-    return p
-
-
-def richardson(h: Sequence[float], values: Sequence[float], formal_order: float | None = None,
-               p_range: tuple[float, float] = (P_MIN, P_MAX), rtol_same: float = 1e-14
-               ) -> Richardson:
-    """Observed order, extrapolated value and per-level error of a mesh-convergence sequence.
-
-    Args:
-        h: mesh sizes of the levels (any order; the three finest are used for p and f∞).
-        values: the quantity on each level, same order as ``h``.
-        formal_order: order assumed for a two-level estimate (only used with two levels).
-        p_range: plausible observed orders; outside it the estimator refuses.
-        rtol_same: differences below this (relative to |f1|) count as zero.
-
-    Returns:
-        A :class:`Richardson`; when ``ok`` is False, ``reason`` says why and there are no numbers.
-    """
-    h_arr = np.asarray(h, dtype=float)
-    f_arr = np.asarray(values, dtype=float)
-    if h_arr.shape != f_arr.shape or h_arr.ndim != 1:
-        raise ValueError("h and values must be 1-D sequences of the same length")
-    n = len(h_arr)
-    if n and not (np.all(np.isfinite(h_arr)) and np.all(np.isfinite(f_arr))):
-        return _refuse("non-finite mesh size or value", h, values, "non-finite")
-    if np.any(h_arr <= 0):
-        return _refuse("mesh sizes must be positive", h, values, "bad-mesh-sizes")
-    if len(set(h_arr.tolist())) != n:
-        return _refuse("two levels have the same mesh size", h, values, "bad-mesh-sizes")
-    order = np.argsort(h_arr)  # finest first
-    hs, fs = h_arr[order], f_arr[order]
-    if n < 2 or (n == 2 and formal_order is None):
-        return _refuse(f"{n} level(s): need 3 for an observed order (or 2 with an assumed "
-                       f"formal order)", h, values, "too-few-levels")
-    scale = max(abs(fs[0]), np.finfo(float).tiny)
-    f1, f2 = float(fs[0]), float(fs[1])
-    r21 = float(hs[1] / hs[0])
-    if n == 2:
-        p = float(formal_order)
-        method = "two_level"
-        if abs(f1 - f2) <= rtol_same * scale:
-            return _refuse("the two levels give the same value: nothing to extrapolate",
-                           h, values, "no-difference")
-    else:
-        f3 = float(fs[2])
-        r32 = float(hs[2] / hs[1])
-        e21, e32 = f2 - f1, f3 - f2
-        if abs(e21) <= rtol_same * scale or abs(e32) <= rtol_same * scale:
-            return _refuse("differences between levels at round-off level: nothing to "
-                           "extrapolate", h, values, "no-difference")
-        if (e21 > 0) != (e32 > 0):
-            return _refuse("non-monotone: the differences between levels change sign (no "
-                           "asymptotic range)", h, values, "non-monotone")
-        if math.isclose(r21, r32, rel_tol=1e-9):
-            p = math.log(e32 / e21) / math.log(r21)
-        else:
-            p = _solve_order(e21, e32, r21, r32)
-        method = "richardson"
-        lo, hi = p_range
-        if not (lo <= p <= hi) or not math.isfinite(p):
-            return _refuse(f"observed order p = {p:.3g} outside the plausible range "
-                           f"[{lo:g}, {hi:g}] (not in the asymptotic range)", h, values,
-                           "order-out-of-range")
-    limit = f1 + (f1 - f2) / (r21 ** p - 1.0)
-    errors = [float(abs(v - limit)) for v in f_arr]
-    return Richardson(ok=True, method=method, order=float(p), limit=float(limit), errors=errors,
-                      h=[float(x) for x in h_arr], values=[float(x) for x in f_arr])
+from .. import errorest
+from ..errorest.extrapolation import Richardson, _refuse, richardson  # noqa: F401
 
 
 # --------------------------------------------------------------------------------------------
@@ -209,7 +48,7 @@ def study_points(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
         params = r.get("params") or {}
         if r.get("state") != "DONE" or "level" not in params:
             continue
-        point = {k: v for k, v in params.items() if k not in ("level", "mesh.h")}
+        point = {k: v for k, v in params.items() if k not in ("level", "mesh.h", "mesh.refine")}
         key = json.dumps([r["job_id"], r["family"], point], sort_keys=True, default=str)
         g = groups.setdefault(key, {"job": r["job"], "job_id": r["job_id"],
                                     "family": r["family"], "params": point, "levels": []})
@@ -219,8 +58,8 @@ def study_points(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
     return list(groups.values())
 
 
-def _planned_levels(store, job_ids: set[str]) -> dict[str, int]:
-    """``convergence.levels`` of each job's spec (the study's planned size)."""
+def _planned_levels(store, job_ids: set[str]) -> dict[str, tuple[int, bool]]:
+    """``convergence.levels`` and ``nested`` of each job's spec (the study's planned size)."""
     from sqlalchemy import select
 
     from ..store.models import Job
@@ -230,7 +69,7 @@ def _planned_levels(store, job_ids: set[str]) -> dict[str, int]:
         for jid, spec in s.execute(select(Job.job_id, Job.spec).where(Job.job_id.in_(job_ids))):
             conv = (spec or {}).get("convergence") if isinstance(spec, dict) else None
             if isinstance(conv, dict) and isinstance(conv.get("levels"), int):
-                out[jid] = conv["levels"]
+                out[jid] = (conv["levels"], bool(conv.get("nested", False)))
     return out
 
 
@@ -240,17 +79,65 @@ def _num(v: Any) -> float | None:
     return None
 
 
+def _level_h(r: dict[str, Any]) -> float:
+    """A level's mesh size in R: ``mesh.h`` of a remeshed study, the result's h (mesh.h /
+    2^refine) of a nested one."""
+    v = (r.get("params") or {}).get("mesh.h", r.get("h"))
+    return float(v) if isinstance(v, (int, float)) else math.nan
+
+
+def warm_seconds(r: dict[str, Any], cost: str = "wall") -> float | None:
+    """Seconds of a run without its start-up cost (form compilation or loading, ``t_forms``):
+    what a run costs once the form cache is warm. ``cost``: "wall" (``wall_time_s``) or "cpu"
+    (``cpu_time_s``, summed over ranks: unaffected by other jobs on a shared machine)."""
+    w = _num(r.get("cpu_time_s" if cost == "cpu" else "wall_time_s"))
+    if w is None:
+        return None
+    return max(w - (_num(r.get("t_forms")) or 0.0), 0.0)
+
+
+def study_estimates(st: dict[str, Any], n_planned: int | None, nested: bool = False
+                    ) -> dict[str, tuple[Richardson, str]]:
+    """The estimate of each quantity of :data:`QUANTITIES` over a study's levels, with its
+    ``error_method`` label (:func:`lmee_hpc.errorest.estimate`: two levels → two-level,
+    three → Richardson, four or more → least squares)."""
+    lv = st["levels"]
+    hs = [_level_h(r) for r in lv]
+    missing = n_planned is not None and len(lv) < n_planned
+    out = {}
+    for key, _ in QUANTITIES:
+        vals = [_num(r.get(key)) for r in lv]
+        if missing and len(lv) < 3:
+            e = _refuse(f"incomplete study: {len(lv)} of {n_planned} levels DONE", hs,
+                        [math.nan if v is None else v for v in vals], "incomplete")
+            out[key] = (e, errorest.method_label(errorest.study_method(n_planned,
+                                                                            nested=nested), e))
+            continue
+        e, label = errorest.estimate(hs, vals, n_planned if not missing else len(lv), nested)
+        if e.code == "missing-value":
+            e.reason = f"{key} missing on some level"
+        if missing and e.ok:
+            label += f" ({len(lv)} of {n_planned} levels DONE)"
+        out[key] = (e, label)
+    return out
+
+
 def accuracy_report(store, jobs: Iterable[str], out_dir: str | Path,
-                    families: Iterable[str] = (), formal_order: float = 2.0
-                    ) -> tuple[list[Path], str]:
+                    families: Iterable[str] = (), formal_order: float = 2.0,
+                    cost: str = "wall") -> tuple[list[Path], str]:
     """Write ``accuracy.csv``, ``accuracy.txt`` and ``accuracy.png`` for the convergence studies.
 
     One study per job, family and parameter point (runs carrying a ``level`` parameter, i.e.
-    jobs with ``convergence``). Ω0, ΔΩ/Ω0 at λ_max and G are each extrapolated by
-    :func:`richardson` over the mesh h of the runs (``mesh.h``, in R); the estimator's reason is
-    written instead of numbers when it refuses. A two-level estimate (assumed ``formal_order``)
-    is made only for a study planned with two levels, never for an unfinished one. The plot shows the estimated error of Ω0
-    (relative, |Ω0,i − Ω0,∞|/|Ω0,∞|) against wall time, log–log, one line per family.
+    jobs with ``convergence``). Ω0, ΔΩ/Ω0 at λ_max and G are each estimated over the levels'
+    mesh sizes (``mesh.h``, or mesh.h/2^refine for nested levels, in R) by
+    :func:`lmee_hpc.errorest.estimate` — two levels: two-level with the assumed
+    ``formal_order``; three: Richardson with the observed order; four or more: least squares
+    with an uncertainty — and the estimator's reason is written instead of numbers when it
+    refuses. Wall times are shown warm (``wall_s``: without the start-up cost of form
+    compilation, shown apart as ``startup_s``; ``cpu_s`` is the CPU time). The plot shows the
+    estimated error of G against the warm cost (``cost``: "wall" seconds, or "cpu" seconds
+    summed over ranks, which other jobs on a shared machine do not stretch), log–log, one line
+    per study (Ω0 where a study has no G).
 
     Returns:
         (files written, the text table); no files when there is no finished study.
@@ -265,79 +152,83 @@ def accuracy_report(store, jobs: Iterable[str], out_dir: str | Path,
         return [], ""
     planned = _planned_levels(store, {st["job_id"] for st in studies})
     out.mkdir(parents=True, exist_ok=True)
-    header = ["job", "family", "params", "level", "h", "dofs", "wall_time_s"]
+    header = ["job", "family", "params", "nested", "level", "h", "dofs", "wall_time_s",
+              "warm_wall_time_s", "startup_s", "cpu_time_s"]
     for _, lab in QUANTITIES:
-        header += [lab, f"{lab}_order", f"{lab}_richardson", f"{lab}_error", f"{lab}_note"]
+        header += [lab, f"{lab}_method", f"{lab}_order", f"{lab}_extrapolated", f"{lab}_error",
+                   f"{lab}_uncertainty", f"{lab}_note"]
     csv_rows, text_blocks, curves = [], [], []
     for st in studies:
         lv = st["levels"]
-        hs = [float(r["params"].get("mesh.h", r.get("h") or math.nan)) for r in lv]
-        n_planned = planned.get(st["job_id"])
-        missing = n_planned is not None and len(lv) < n_planned
-        est = {}
-        for key, _ in QUANTITIES:
-            vals = [_num(r.get(key)) for r in lv]
-            if any(v is None for v in vals):
-                est[key] = _refuse(f"{key} missing on some level", hs,
-                                   [math.nan if v is None else v for v in vals],
-                                   "missing-value")
-            elif missing and len(lv) < 3:
-                est[key] = _refuse(f"incomplete study: {len(lv)} of {n_planned} levels DONE",
-                                   hs, vals, "incomplete")
-            else:  # the two-level estimate only for a study planned with two levels
-                est[key] = richardson(hs, vals,
-                                      formal_order=formal_order if n_planned == 2 else None)
-                if missing and est[key].ok:
-                    est[key].method += f" ({len(lv)} of {n_planned} levels DONE)"
+        hs = [_level_h(r) for r in lv]
+        n_planned, nested = planned.get(st["job_id"], (None, False))
+        if n_planned == 2 and formal_order != errorest.FORMAL_ORDER:
+            est = {k: (richardson(hs, [_num(r.get(k)) for r in lv], formal_order=formal_order),
+                       errorest.two_level_method(formal_order)) for k, _ in QUANTITIES}
+            est = {k: (e, errorest.method_label(m, e)) for k, (e, m) in est.items()}
+        else:
+            est = study_estimates(st, n_planned, nested)
         params = " ".join(f"{k}={v}" for k, v in st["params"].items())
         trows = []
         for i, r in enumerate(lv):
-            row = [st["job"], st["family"], params, r["params"]["level"], hs[i], r.get("dofs"),
-                   _num(r.get("wall_time_s"))]
-            trow = [r["params"]["level"], hs[i], r.get("dofs"), _num(r.get("wall_time_s"))]
+            warm = warm_seconds(r)
+            row = [st["job"], st["family"], params, nested, r["params"]["level"], hs[i],
+                   r.get("dofs"), _num(r.get("wall_time_s")), warm, _num(r.get("t_forms")),
+                   _num(r.get("cpu_time_s"))]
+            trow = [r["params"]["level"], hs[i], r.get("dofs"), warm, _num(r.get("t_forms")),
+                    _num(r.get("cpu_time_s"))]
             for key, _ in QUANTITIES:
-                e = est[key]
-                row += [_num(r.get(key)), e.order, e.limit, e.errors[i] if e.ok else None,
-                        "" if e.ok else e.reason]
+                e, label = est[key]
+                row += [_num(r.get(key)), label, e.order, e.limit, e.errors[i] if e.ok else None,
+                        e.uncertainty, "" if e.ok else e.reason]
                 trow += [_num(r.get(key)), e.errors[i] if e.ok else None]
             csv_rows.append(row)
             trows.append(trow)
-        theader = ["level", "h/R", "dofs", "wall_s"]
+        theader = ["level", "h/R", "dofs", "wall_s", "startup_s", "cpu_s"]
         for _, lab in QUANTITIES:
             theader += [lab, "err"]
-        block = [f"{st['job']} · {st['family']}" + (f" · {params}" if params else "")]
+        kind = "nested levels" if nested else "remeshed levels"
+        block = [f"{st['job']} · {st['family']}" + (f" · {params}" if params else "")
+                 + f" · {kind}"]
         block.append(_text_table(theader, trows))
         for key, lab in QUANTITIES:
-            e = est[key]
+            e, label = est[key]
             if e.ok:
-                block.append(f"  {lab}: {e.method}, order p = {e.order:.3g}, "
-                             f"extrapolated {e.limit:.8g}")
+                unc = f" ± {e.uncertainty:.2g} (standard error)" if e.uncertainty is not None \
+                    else ""
+                block.append(f"  {lab}: {label}, order p = {e.order:.3g}, extrapolated "
+                             f"{e.limit:.8g}{unc}; error of the finest level "
+                             f"{e.errors[-1]:.2g}")
             else:
-                block.append(f"  {lab}: no estimate: {e.reason}")
+                block.append(f"  {lab}: no estimate ({label}): {e.reason}")
         text_blocks.append("\n".join(block))
-        e0 = est["omega0"]
-        if e0.ok and e0.limit:
-            pts = [(w, err / abs(e0.limit), r["params"]["level"]) for r, w, err in
-                   zip(lv, (_num(r.get("wall_time_s")) for r in lv), e0.errors)
+        key = "gauge_factor" if est["gauge_factor"][0].ok else "omega0"
+        e = est[key][0]
+        if e.ok and e.limit:
+            scale = 1.0 if key == "gauge_factor" else abs(e.limit)
+            pts = [(w, err / scale, r["params"]["level"]) for r, w, err in
+                   zip(lv, (warm_seconds(r, cost) for r in lv), e.errors)
                    if w is not None and w > 0 and err and err > 0]
             if pts:
-                curves.append((st["family"] + (f" ({params})" if params else ""), pts))
+                what = "" if key == "gauge_factor" else " [Ω0, relative]"
+                curves.append((st["family"] + (f" ({params})" if params else "") + what, pts))
     text = "\n\n".join(text_blocks) + "\n"
     files = [write_csv(out / "accuracy.csv", header, csv_rows)]
     (out / "accuracy.txt").write_text(text, encoding="utf-8")
     files.append(out / "accuracy.txt")
     plt = pyplot()
     fig, ax = plt.subplots(figsize=(6.4, 4.4), dpi=120)
-    for lab, pts in curves:  # in level order (wall time need not grow: start-up cost)
+    for lab, pts in curves:  # in level order
         (line,) = ax.loglog([p[0] for p in pts], [p[1] for p in pts], "o-", label=lab)
         for x, y, level in pts:
             ax.annotate(f"L{level}", (x, y), textcoords="offset points", xytext=(4, 4),
                         fontsize=6, color=line.get_color())
     if not curves:
-        ax.text(0.5, 0.5, "no Richardson estimate of Ω0\n(see accuracy.txt)",
+        ax.text(0.5, 0.5, "no estimate of G or Ω0\n(see accuracy.txt)",
                 ha="center", va="center", transform=ax.transAxes)
-    ax.set_xlabel("wall time, s")
-    ax.set_ylabel("estimated relative error of Ω0")
+    ax.set_xlabel("CPU time without start-up (warm form cache), s" if cost == "cpu"
+                  else "wall time without start-up (warm form cache), s")
+    ax.set_ylabel("estimated error of G")
     ax.grid(alpha=0.3, which="both")
     if curves:
         ax.legend(fontsize=7)

@@ -233,6 +233,15 @@ class Loading(Strict):
         return v
 
 
+#: Largest element size on a rim, in units of its ρ, of meshes that are refined (mesh.refine ≥ 1,
+#: nested studies). Measured at h = 0.6 R, ρ = 0.15 R: with the neck size alone (0.29 R ≈ 2ρ)
+#: 36 of 121 new rim nodes of the linear chain's second refinement could only move part of the
+#: way onto the rim (a gap of 0.013 R left); with ≤ 1.5ρ the chain's all reach it, but 45 of 122
+#: on the oblique necks of the three-droplet custom scene do not; with ≤ 1.0ρ every rim node of
+#: both does, at 2.4× the nodes of the chain's second refinement.
+NESTED_RIM_SIZE = 1.0
+
+
 class MeshOptions(Strict):
     h: float = Field(0.3, gt=0, le=5, description="element size at liquid-metal surfaces, in R")
     h_far: float = Field(1.0, gt=0, le=20, description="element size far from the droplets, in R")
@@ -248,7 +257,45 @@ class MeshOptions(Strict):
                     "another rim) gets a smaller one; the result lists every neck's ρ")
     symmetry: Literal["auto", "none"] = Field(
         "auto", description="'auto': mesh only the irreducible part of mirror-symmetric scenes")
-    order: int = Field(1, ge=1, le=2, description="geometric order of the mesh (1: straight tets)")
+    order: int = Field(1, ge=1, le=2, description="geometric order of the mesh (1: straight "
+                                                  "tets; 2: curved cells, their edge nodes on "
+                                                  "the droplet, rim and box surfaces)")
+    refine: int = Field(0, ge=0, le=4,
+                        description="uniform refinements of the gmsh mesh made with h, h_far: "
+                                    "each splits every tetrahedron into 8 and puts the new "
+                                    "boundary nodes on the CAD surfaces, so the element sizes "
+                                    "are h/2^refine, h_far/2^refine (nested levels of one mesh)")
+    rim_size: float | None = Field(
+        None, gt=0, le=10,
+        description="largest element size on a rounded neck's rim before refinement, as a "
+                    "multiple of that rim's ρ (default: none, unless mesh.refine ≥ 1, then "
+                    "1.0). A rim coarser than its ρ cannot take its refined nodes: moving them "
+                    "onto the rim would fold cells, so its geometry would not converge with the "
+                    "levels. Nested studies set it on every level")
+
+    @property
+    def h_effective(self) -> float:
+        """Element size at the liquid-metal surfaces after the refinements, in R."""
+        return self.h / 2 ** self.refine
+
+    @property
+    def rim_cap(self) -> float | None:
+        """The rim size cap the mesher applies (multiple of ρ), or None for none."""
+        if self.rim_size is not None:
+            return self.rim_size
+        return NESTED_RIM_SIZE if self.refine >= 1 else None
+
+    @model_serializer(mode="wrap")
+    def _omit_no_refinement(self, handler):
+        # Left out at their defaults (no refinement, no rim cap), so the canonical JSON and the
+        # id of every run without them is what it was before the options existed.
+        d = handler(self)
+        if isinstance(d, dict):
+            if d.get("refine") == 0:
+                d.pop("refine")
+            if d.get("rim_size") is None:
+                d.pop("rim_size", None)
+        return d
 
 
 class SolverOptions(Strict):
@@ -303,13 +350,22 @@ class Outputs(Strict):
                             "coarser solve. Ignored inside a convergence study (the study gives "
                             "every level its Richardson estimate). 'none': no estimate")
 
+    resistance_bounds: bool = Field(
+        False, description="also solve the dual (Raviart–Thomas flux) problem at every step: "
+                           "a guaranteed upper bound Ω_up beside the primal Ω_h ≤ Ω, for the "
+                           "electrostatic error of the meshed, deformed liquid metal (not the "
+                           "geometry or mechanics error); costs one saddle-point solve per step")
+
     @model_serializer(mode="wrap")
     def _omit_default_estimate(self, handler):
-        # Left out at its default, so the canonical JSON, and with it the id of every run and
-        # job that does not ask for an estimate, is what it was before this option existed.
+        # Left out at their defaults, so the canonical JSON, and with it the id of every run
+        # and job that does not ask for them, is what it was before these options existed.
         d = handler(self)
-        if isinstance(d, dict) and d.get("error_estimate") == "none":
-            d.pop("error_estimate")
+        if isinstance(d, dict):
+            if d.get("error_estimate") == "none":
+                d.pop("error_estimate")
+            if d.get("resistance_bounds") is False:
+                d.pop("resistance_bounds")
         return d
 
 
@@ -337,4 +393,9 @@ class SceneSpec(Strict):
                              "carries its own (error_method), drop this option")
         if self.solver.link_law != "affine" and not net:
             raise ValueError("solver.link_law: only used by solver.model: network")
+        terminals = self.geometry.family in ("pair", "contact")  # electrodes inside droplets
+        if self.outputs.resistance_bounds and (net or terminals):
+            raise ValueError("outputs.resistance_bounds: the dual bound needs the end faces as "
+                             "electrodes and a mesh; the network model and the pair and contact "
+                             "families (terminals inside droplets) have no such bound")
         return self

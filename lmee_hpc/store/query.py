@@ -3,7 +3,10 @@
 Row keys (JSON output; also the ``--columns`` names): see :data:`ROW_KEYS`. ``params`` is the run's
 family and swept parameters as one flat object; ``t_<stage>`` are the stage times in seconds.
 ``error_method`` says how ``error_estimate`` was obtained (:mod:`lmee_hpc.errorest`); a DONE run
-without an estimate shows ``none`` (also in ``--where``).
+without an estimate shows ``none`` (also in ``--where``). ``omega0_error``, ``dR_error`` and
+``gauge_factor_error`` are the per-quantity estimates of the record (the method of each is in the
+record's ``errors``), ``omega0_upper`` the dual upper bound of Ω0 (ohm) when it was asked for,
+``cpu_time_s`` the run's CPU seconds summed over its ranks.
 """
 
 from __future__ import annotations
@@ -24,6 +27,16 @@ RESULT_COLUMNS = {name: getattr(Result, name) for name in (
     "n_droplets", "lambda_max", "dR_at_lambda_max", "secant_at_lambda_max", "error_estimate",
     "dofs", "cells", "h", "radius", "mu", "length", "ranks", "memory_peak_mb", "percolates",
     "wall_time_s")}
+#: Error estimates of the three quantities and the dual bound of Ω0, read from the result's
+#: record (``errors``, ``resistance_bounds``; lmee_hpc.errorest): NULL where there is none.
+RECORD_COLUMNS = {
+    "omega0_error": Result.record[("errors", "omega0", "error")].as_float(),
+    "dR_error": Result.record[("errors", "dR_at_lambda_max", "error")].as_float(),
+    "gauge_factor_error": Result.record[("errors", "gauge_factor", "error")].as_float(),
+    "omega0_upper": Result.record[("resistance_bounds", "omega0", 1)].as_float(),
+    "cpu_time_s": Result.record["cpu_time_s"].as_float(),
+}
+RESULT_COLUMNS.update(RECORD_COLUMNS)
 RUN_COLUMNS = {"run_id": Run.run_id, "job_id": JobRun.job_id, "job": Job.name,
                "family": Run.family, "state": Run.state, "attempts": Run.attempts,
                "failure_class": Run.failure_class, "failure_message": Run.failure_message,
@@ -177,8 +190,10 @@ _INF = math.inf
 def curve_rows(store: Store, jobs: Iterable[str] = (), families: Iterable[str] = (),
                states: Iterable[str] = (), where: str | None = None) -> list[dict[str, Any]]:
     """Curve points of the selected runs: run_id, job_id, params, step, lambda, dR (ΔΩ/Ω0),
-    omega (ohm), stress (nominal, Pa), stress_dimless (P/μ), and the run's error_estimate and
-    error_method."""
+    omega (ohm), stress (nominal, Pa), stress_dimless (P/μ), the run's error_estimate and
+    error_method, and where the run asked for ``outputs.resistance_bounds`` the dual upper bound
+    omega_upper (ohm; ``omega`` is the lower one) and the interval dR_low … dR_high of ΔΩ/Ω0
+    (None otherwise)."""
     with store.read() as s:
         q = (select(JobRun.job_id, JobRun.params, CurvePoint.run_id, CurvePoint.step,
                     CurvePoint.lam, CurvePoint.dR, CurvePoint.omega, CurvePoint.stress,
@@ -191,10 +206,40 @@ def curve_rows(store: Store, jobs: Iterable[str] = (), families: Iterable[str] =
             q = q.where(c)
         q = q.order_by(Job.created_at, JobRun.position, CurvePoint.step)
         rows = s.execute(q).all()
-    return [{"run_id": r[2], "job_id": r[0], "params": r[1], "step": r[3], "lambda": r[4],
-             "dR": _finite(r[5]), "omega": _finite(r[6]), "stress": _finite(r[7]),
-             "stress_dimless": _finite(r[8]), "error_estimate": _finite(r[9]),
-             "error_method": r[10]} for r in rows]
+    bounds = _step_bounds(store, {r[2] for r in rows})
+    out = []
+    for r in rows:
+        b = bounds.get(r[2], {})
+        lo_hi = b.get(round(r[4], 12), {})
+        out.append({"run_id": r[2], "job_id": r[0], "params": r[1], "step": r[3],
+                    "lambda": r[4], "dR": _finite(r[5]), "omega": _finite(r[6]),
+                    "stress": _finite(r[7]), "stress_dimless": _finite(r[8]),
+                    "error_estimate": _finite(r[9]), "error_method": r[10],
+                    "omega_upper": lo_hi.get("omega_upper"), "dR_low": lo_hi.get("dR_low"),
+                    "dR_high": lo_hi.get("dR_high")})
+    return out
+
+
+def _step_bounds(store: Store, run_ids: set[str]) -> dict[str, dict[float, dict[str, float]]]:
+    """Per run and λ, the dual bound of Ω and the interval of ΔΩ/Ω0 (record
+    ``resistance_bounds``; only runs that asked for them)."""
+    if not run_ids:
+        return {}
+    path = Result.record["resistance_bounds"]
+    with store.read() as s:
+        found = s.execute(select(Result.run_id, path).where(Result.run_id.in_(run_ids))).all()
+    out: dict[str, dict[float, dict[str, float]]] = {}
+    for rid, b in found:
+        if isinstance(b, str):
+            b = json.loads(b) if b and b != "null" else None
+        if not isinstance(b, dict) or "omega0" not in b:
+            continue
+        per = {1.0: {"omega_upper": b["omega0"][1], "dR_low": 0.0, "dR_high": 0.0}}
+        for st in b.get("steps", []):
+            per[round(st["lambda"], 12)] = {"omega_upper": st["omega"][1],
+                                            "dR_low": st["dR"][0], "dR_high": st["dR"][1]}
+        out[rid] = per
+    return out
 
 
 # t_{0.975, ν} for the 95 % confidence interval of a mean from ν + 1 samples.
