@@ -78,9 +78,18 @@ def quadrature_points(degree: int) -> np.ndarray:
 
 
 def model_to_mesh(model, comm, rank: int = 0, gdim: int = 3):
-    """gmsh model → (mesh, cell tags, facet tags), collective over ``comm``."""
+    """gmsh model → (mesh, cell tags, facet tags), collective over ``comm``.
+
+    Cells sharing a facet across ranks are ghosted on both (0.5's default; from 0.7 on the
+    default is no ghosts), so integrals over interior facets (the liquid-metal interface)
+    see both cells of every facet on any partition.
+    """
     from dolfinx.io import gmshio
-    out = gmshio.model_to_mesh(model, comm, rank, gdim=gdim)
+    kwargs = {}
+    if _NEW:
+        from dolfinx.mesh import GhostMode, create_cell_partitioner
+        kwargs["partitioner"] = create_cell_partitioner(GhostMode.shared_facet)
+    out = gmshio.model_to_mesh(model, comm, rank, gdim=gdim, **kwargs)
     if hasattr(out, "cell_tags"):  # named tuple in later releases
         return out.mesh, out.cell_tags, out.facet_tags
     return out[0], out[1], out[2]
