@@ -58,6 +58,12 @@ def gauge_factor(lams, dRs) -> tuple[float | None, str]:
     return float(coef[0]), f"quadratic through the origin, first {len(pts)} steps"
 
 
+def elastocapillary_number(spec: SceneSpec) -> float:
+    """γ_s/(μR): the interface tension in the units of the mechanics (0 without one)."""
+    mat = spec.material
+    return mat.surface_tension / (mat.mu * spec.geometry.radius)
+
+
 def run_scene(spec: SceneSpec, comm: MPI.Comm = MPI.COMM_WORLD, progress=None) -> RunResult:
     """Run one scene (collective). Raises an :class:`~lmee_hpc.errors.LmeeError` subclass.
 
@@ -103,11 +109,38 @@ def solve_scene(spec: SceneSpec, scene, comm: MPI.Comm = MPI.COMM_WORLD, progres
     factor = ms.symmetry_factor
     area = float(np.prod((ms.box_hi - ms.box_lo)[1:]))  # reduced cross-section, R²
     need_mechanics = ld.lambda_max != 1.0
+    tension = elastocapillary_number(spec)
     mech = None
     if need_mechanics:
+        capillarity = None
+        if tension > 0.0:
+            from .physics import capillarity as cap
+            capillarity = cap.for_scene(scene, ms, tension,
+                                        preload=mat.capillary_reference == "preloaded")
         mech = Mechanics(ms, lm_model=mat.lm_model, lm_ratio=mat.lm_ratio, quadrature_degree=sol.quadrature_degree,
                          rtol=sol.newton_rtol, atol=sol.newton_atol, max_it=sol.newton_max_it,
-                         linear_solver=sol.mechanics, timings=timings)
+                         linear_solver=sol.mechanics, timings=timings, capillarity=capillarity)
+    reference = {"reaction": 0.0}
+    warnings: list[str] = []
+    if mech is not None and mech.capillarity is not None:
+        from .physics.capillarity import settle
+        try:
+            reference = settle(mech)
+        except LmeeError as exc:
+            mech.destroy()
+            if mat.capillary_reference == "preloaded":
+                exc.message += ("; a pre-loaded neck holds only while γ_s/(μR) is small "
+                                "against its rim's curvature: material.capillary_reference: "
+                                "relaxed lets the necks reshape first")
+            raise
+        reference["negative_modes"] = modes = mech.negative_modes()
+        if modes:
+            warnings.append(
+                f"the reference state under surface tension γ_s/(μR) = {tension:.3g} is "
+                f"unstable ({modes} negative mode(s) of the constrained tangent stiffness at "
+                "λ = 1): it is an equilibrium a real sample would leave"
+                + ("; with the necks held by the pre-load, material.capillary_reference: "
+                   "relaxed lets them reshape" if mat.capillary_reference == "preloaded" else ""))
     es = Electrostatics(ms, mech, degree=sol.electro_degree, rtol=sol.electro_rtol,
                         timings=timings, terminals=scene.terminals)
     omega0_hat = es.resistance() / factor
@@ -124,7 +157,6 @@ def solve_scene(spec: SceneSpec, scene, comm: MPI.Comm = MPI.COMM_WORLD, progres
     pressure_ok = True
     stability = {"checked": False, "first_unstable_lambda": None, "max_negative_modes": 0,
                  "softest_mode": None}
-    warnings: list[str] = []
     try:
         for i, lam in enumerate(lams if need_mechanics else []):
             krylov_before = mech.krylov_iterations
@@ -159,7 +191,7 @@ def solve_scene(spec: SceneSpec, scene, comm: MPI.Comm = MPI.COMM_WORLD, progres
                         f"leave; the softest mode {mode['where']}")
             omega_hat = es.resistance() / factor
             lm = mech.lm_state()
-            stress_hat = mech.reaction() / area
+            stress_hat = (mech.reaction() - reference["reaction"]) / area
             rec = StepRecord(
                 lam=lam, omega=omega_hat / (sigma * R), dR=omega_hat / omega0_hat - 1.0,
                 stress=stress_hat * mu, stress_dimless=stress_hat,
@@ -225,9 +257,17 @@ def solve_scene(spec: SceneSpec, scene, comm: MPI.Comm = MPI.COMM_WORLD, progres
                 "max_lm_pressure_spread": max((max(s.lm_pressure_spread, default=0.0)
                                                for s in steps), default=0.0),
                 "electro_direct_fallbacks": es.fallbacks,
+                **({"capillary_reference": {
+                    "kind": mat.capillary_reference,
+                    "newton_iterations": reference["newton_iterations"],
+                    "stress_dimless": reference["reaction"] / area,
+                    "lm_pressure": reference["lm_pressure"],
+                    "negative_modes": reference["negative_modes"]}} if "lm_pressure" in reference
+                   else {}),
                 "stability": stability,
                 "resistance_bound": "Ω_h ≤ Ω (conforming energy: conductance over-estimated)"},
         fields=fields, warnings=warnings, neck_rims=neck_rims(ms.rims),
+        surface_tension=mat.surface_tension, elastocapillary_number=tension,
     )
 
 
@@ -314,7 +354,8 @@ def _not_percolating(spec, scene, comm, timings, t_start) -> RunResult:
         solver_options={"mechanics": "skipped (does not percolate)"}, ranks=comm.size,
         memory_peak_mb=comm.allreduce(
             resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0, op=MPI.MAX),
-        checks={}, percolates=False)
+        checks={}, percolates=False, surface_tension=spec.material.surface_tension,
+        elastocapillary_number=elastocapillary_number(spec))
 
 
 def _check_step(rec: StepRecord) -> None:
@@ -327,4 +368,4 @@ def _check_step(rec: StepRecord) -> None:
                                  f"λ = {rec.lam:.6g} (allowed {LM_VOLUME_TOL:g})", lam=rec.lam)
 
 
-__all__ = ["run_scene", "solve_scene", "gauge_factor", "LmeeError"]
+__all__ = ["run_scene", "solve_scene", "gauge_factor", "elastocapillary_number", "LmeeError"]

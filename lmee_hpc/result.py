@@ -94,6 +94,8 @@ class RunResult:
     #: the rim of every neck: droplets i, j, rim radius rho (R; 0 = sharp), the sharp neck
     #: radius a and the waist r_f − ρ of the rounded neck (R), and why ρ is lower than asked
     neck_rims: list[dict[str, Any]] = field(default_factory=list)
+    surface_tension: float = 0.0         # γ_s of the LM–elastomer interface, N/m
+    elastocapillary_number: float = 0.0  # γ_s/(μR)
     fields: dict[str, Any] = field(default_factory=dict, repr=False)  # arrays for HDF5, if asked
 
     def curve(self) -> list[dict[str, float]]:

@@ -37,6 +37,9 @@ its own P1 pressure p_l in LM cells only, so the pressure may jump across the in
 to the fluid as ε → 0 (check C6), but its near-zero shear lets the LM mesh distort at large
 stretch; it is kept as the independent check of the fluid model.
 
+Surface tension of the LM–elastomer interface, when given, adds its energy and the reference
+pre-load of :mod:`.capillarity` to either model.
+
 Boundary conditions: u_x = 0 on x = 0, u_x = (λ − 1)L on x = L, end faces free to contract,
 lateral faces traction-free, u·n = 0 on mirror planes, and the rigid motions the symmetry leaves
 (translations y, z; rotation about x) removed by pinning box corners on x = 0 — pins that carry no
@@ -62,6 +65,7 @@ from petsc4py import PETSc
 
 from .. import compat
 from ..mesh import tags as T
+from . import capillarity as cap_forms
 from . import linear
 from .dofs import assemble, facets, global_max, global_min, touched_dofs
 from .kinematics import deformation_gradient, isochoric_neo_hookean
@@ -91,6 +95,8 @@ class Mechanics:
             "auto" (iterative above :data:`.linear.AUTO_ITERATIVE_DOFS`); see :mod:`.linear`.
         krylov_rtol: relative tolerance of the iterative linear solves.
         timings: dict to which stage times are added.
+        capillarity: interface tension and reference LM pressures
+            (:class:`.capillarity.Capillarity`); None or zero tension: none.
     """
 
     #: keep the factorisation while each iteration cuts the residual at least this much
@@ -109,7 +115,7 @@ class Mechanics:
                  quadrature_degree: int = 4, rtol: float = 1e-9, atol: float = 1e-11,
                  max_it: int = 25, timings: dict | None = None,
                  linear_solver: str = "direct", krylov_rtol: float = 1e-8,
-                 options_prefix: str = "lmee_mech_"):
+                 options_prefix: str = "lmee_mech_", capillarity=None):
         if lm_model not in LM_MODELS:
             raise ValueError(f"lm_model must be one of {LM_MODELS}")
         self.ms = ms
@@ -179,6 +185,12 @@ class Mechanics:
             r_ext = ufl.derivative(psi * dx_lm, self.w, test)
             self._ext_res = fem.form(r_ext)
             self._ext_jac = fem.form(ufl.derivative(r_ext, self.w, ufl.TrialFunction(self.W)))
+        self.capillarity = None  # the interface tension's forms and reference pre-load
+        if self.has_lm and capillarity is not None and capillarity.tension > 0.0:
+            self.capillarity = cap_forms.InterfaceTension(
+                capillarity, ms, self.W, self.w, test, [dx(t) for t in ms.lm_clusters],
+                {"quadrature_degree": quadrature_degree})
+            R = R + self.capillarity.residual
         self.R = fem.form(R)
         self.Jform = fem.form(ufl.derivative(R, self.w, ufl.TrialFunction(self.W)))
         # Reaction: the residual tested with the x-indicator of the right grip's dofs.
@@ -247,6 +259,8 @@ class Mechanics:
                                "lm_model": self.model}
         if self.model == "soft_solid":
             self.solver_options["lm_ratio"] = lm_ratio
+        if self.capillarity is not None:
+            self.set_lm_pressures(self.capillarity.cap.pressures, history=True)
 
     # ----------------------------------------------------------------------------------- set-up
     def _setup_bcs(self):
@@ -336,6 +350,18 @@ class Mechanics:
         self._X = [self.A.createVecLeft() for _ in self.ms.lm_clusters]
         self.V0 = np.array([assemble(self.comm, f) for f in self._V_forms])
 
+    def set_lm_pressures(self, pressures, history: bool = False) -> None:
+        """Set every LM cluster's pressure (/μ) in the current state, and with ``history`` in
+        the accepted ones too (the start of the load stepping)."""
+        if self.cavity:
+            for arr in (self.P, self.P_prev, self.P_prev2) if history else (self.P,):
+                arr[:] = pressures
+            return
+        for fn in (self.w, self.w_prev, self.w_prev2) if history else (self.w,):
+            for dofs, P0 in zip(self._lm_dofs, pressures):
+                fn.x.array[dofs] = P0
+            fn.x.scatter_forward()
+
     # ---------------------------------------------------------------------------------- loading
     def set_stretch(self, lam: float) -> None:
         self.u_right.x.array[:] = (lam - 1.0) * self.length
@@ -397,6 +423,8 @@ class Mechanics:
         x = compat.petsc_vec(self.w)
         fem.petsc.apply_lifting(b, [self.Jform], [self.bcs], [x], -1.0)
         b.ghostUpdate(addv=PETSc.InsertMode.ADD, mode=PETSc.ScatterMode.REVERSE)
+        if self.capillarity is not None and self.capillarity.preload is not None:
+            b.axpy(-1.0, self.capillarity.preload)
         fem.petsc.set_bc(b, self.bcs, x, -1.0)
         if not self.cavity:
             return b.norm()
@@ -778,7 +806,10 @@ class Mechanics:
     def reaction(self) -> float:
         """x-force on the right grip of the reduced model (dimensionless, μR²)."""
         self._sync_pressures()
-        return assemble(self.comm, self.reaction_form)
+        force = assemble(self.comm, self.reaction_form)
+        if self.capillarity is not None and self.capillarity.preload is not None:
+            force -= self.capillarity.preload.dot(compat.petsc_vec(self.w_react))
+        return force
 
     def min_det_f(self) -> float:
         """Smallest det F over the cells' check points (see ``detF_expr``), all phases."""
@@ -814,6 +845,8 @@ class Mechanics:
 
     def destroy(self):
         self.linear.destroy()
+        if self.capillarity is not None:
+            self.capillarity.destroy()
         for obj in (self.A, self.b, self.dw):
             obj.destroy()
         if self.cavity:

@@ -215,6 +215,38 @@ class Material(Strict):
                             description="liquid-metal shear modulus as a fraction of μ (soft_solid "
                                         "model only; results converge as → 0)")
     sigma: float = Field(3.4e6, gt=0, description="liquid-metal conductivity σ, S/m (EGaIn 3.4e6)")
+    surface_tension: float = Field(
+        0.0, ge=0, description="tension γ_s of the liquid-metal–elastomer interface, N/m (0: "
+                               "none; EGaIn ≈ 0.6, oxide skin aside). Adds the interface energy "
+                               "γ_s·(deformed interface area) to the mechanics, in both LM "
+                               "models; what counts is γ_s/(μR), recorded with each run")
+
+    capillary_reference: Literal["preloaded", "relaxed"] = Field(
+        "preloaded", description="state at λ = 1 under surface tension: 'preloaded' keeps the "
+                                 "cured shape, stress-free, each cluster at the Laplace pressure "
+                                 "2γ_s/R of its droplets, the necks held by a dead pre-load "
+                                 "(stable only while γ_s/(μR) is small against the neck rims' "
+                                 "curvature); 'relaxed' lets the necks reshape under surface "
+                                 "tension against the elastomer first (needs surface_tension)")
+
+    @field_validator("surface_tension")
+    @classmethod
+    def _finite_tension(cls, v):
+        if not math.isfinite(v):
+            raise ValueError("surface_tension must be finite")
+        return v
+
+    @model_serializer(mode="wrap")
+    def _omit_no_tension(self, handler):
+        # Left out at their defaults (no surface tension), so the canonical JSON and the id of
+        # every run without it is what it was before these options existed.
+        d = handler(self)
+        if isinstance(d, dict):
+            if d.get("surface_tension") == 0.0:
+                d.pop("surface_tension")
+            if d.get("capillary_reference") == "preloaded":
+                d.pop("capillary_reference")
+        return d
 
 
 class Loading(Strict):
@@ -337,4 +369,16 @@ class SceneSpec(Strict):
                              "carries its own (error_method), drop this option")
         if self.solver.link_law != "affine" and not net:
             raise ValueError("solver.link_law: only used by solver.model: network")
+        return self
+
+    @model_validator(mode="after")
+    def _reference_needs_tension(self):
+        mat = self.material
+        if mat.capillary_reference != "preloaded" and mat.surface_tension == 0.0:
+            raise ValueError("material.capillary_reference: 'relaxed' only means something "
+                             "with a surface_tension > 0 (without one the reference is the "
+                             "cured shape)")
+        if mat.surface_tension > 0.0 and self.solver.model == "network":
+            raise ValueError("material.surface_tension: the network model's link laws are "
+                             "calibrated without surface tension; use solver.model: fem")
         return self
