@@ -1,4 +1,4 @@
-"""``lmee report curves|gamma|sample|accuracy``: PNG plots and CSV tables from the store."""
+"""``lmee report curves|gamma|sample|capillary|accuracy``: PNG plots and CSV tables from the store."""
 
 from __future__ import annotations
 
@@ -61,6 +61,16 @@ def sample(job: JobOpt = None, out: OutOpt = Path("report"), family: FamilyOpt =
     from ..report import sample_report
 
     _plot(sample_report, job, out, family, db)
+
+
+@report_app.command("capillary")
+@handle_errors
+def capillary(job: JobOpt = None, out: OutOpt = Path("report"), family: FamilyOpt = None,
+              db: DbOpt = None) -> None:
+    """Gauge factor G against the elastocapillary number γ_s/(μR), per scene and reference."""
+    from ..report.capillary import capillary_report
+
+    _plot(capillary_report, job, out, family, db)
 
 
 @report_app.command("accuracy")
