@@ -216,6 +216,13 @@ def solve_scene(spec: SceneSpec, scene, comm: MPI.Comm = MPI.COMM_WORLD, progres
     warnings.extend(_lowered_rims_warning(ms.rims, spec.mesh.neck_fillet))
     if need_mechanics:
         warnings.extend(_thin_neck_warning(scene, ms.rims))
+        sharp = sum(1 for r in ms.rims if r.rho <= 0.0)
+        if tension > 0.0 and sharp:
+            warnings.append(f"surface tension with {sharp} sharp neck rim(s): the two spheres' "
+                            "tensions pull each sharp rim with a line force, under which the "
+                            "elastomer's displacement grows like the log of the rim cells' "
+                            "size, so the answer depends on the mesh there; round the necks "
+                            "(mesh.neck_fillet; neck_rims says why a rim was left sharp)")
     fields = recorder.fields() if recorder is not None else {}
     es.destroy()
 
