@@ -129,9 +129,14 @@ def solve_scene(spec: SceneSpec, scene, comm: MPI.Comm = MPI.COMM_WORLD, progres
         except LmeeError as exc:
             mech.destroy()
             if mat.capillary_reference == "preloaded":
-                exc.message += ("; a pre-loaded neck holds only while γ_s/(μR) is small "
-                                "against its rim's curvature: material.capillary_reference: "
-                                "relaxed lets the necks reshape first")
+                exc.message += (f": necks held by the dead pre-load are unstable at "
+                                f"γ_s/(μR) = {tension:.3g} once it is not small against their "
+                                "rims' curvature (above about 0.3 for rims of 0.15 R); "
+                                "material.capillary_reference: relaxed lets them reshape, or "
+                                "lower material.surface_tension")
+            else:
+                exc.message += (": lower material.surface_tension or refine the interface "
+                                "mesh (mesh.h)")
             raise
         reference["negative_modes"] = modes = mech.negative_modes()
         if modes:

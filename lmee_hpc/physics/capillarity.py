@@ -415,6 +415,5 @@ def _settle_failed(out, reached: float):
         raise ElementInverted(f"det F ≤ 0 in the reference state under surface tension "
                               f"({where})", lam=1.0)
     raise NewtonDiverged(f"the reference state under surface tension did not converge "
-                         f"({where}; last: {out.reason}, residual {out.residual:.3g}): lower "
-                         "material.surface_tension or refine the interface mesh (mesh.h)",
+                         f"({where}; last: {out.reason}, residual {out.residual:.3g})",
                          lam=1.0, reason=out.reason)

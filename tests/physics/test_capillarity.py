@@ -74,7 +74,9 @@ def test_droplet_at_rest_has_the_laplace_pressure_under_refinement():
     2/R by O(h²): P → 2γ̂ and u → 0 at second order. Measured (h = 0.4, 0.3, 0.2 R):
     P/2γ̂ − 1 = 1.66e-2, 1.00e-2, 5.0e-3 (order 1.7); max|u| = 1.6e-2, 1.0e-2, 5.2e-3 R;
     interface area 4π(1 − 3.5 %, 1.8 %, 0.9 %). Asserted: order ≥ 1.5 for both, and the finest
-    within 0.6 % / 0.006 R; the reaction of the rest state is a residue below 2e-3 μR².
+    within 0.6 % / 0.006 R. The reaction of the rest state on the grips is a discretisation
+    residue (1.4e-3, 8e-4, 1.5e-4 μR² on Debian 12's meshes, against the 1.57 μR² the interface
+    carries across a quarter equator): asserted below 1e-3 on the finest mesh and falling.
     """
     from dolfinx import fem
 
@@ -82,7 +84,7 @@ def test_droplet_at_rest_has_the_laplace_pressure_under_refinement():
     from lmee_hpc.physics.dofs import assemble
 
     scene = droplet_scene(2.0)
-    hs, dp, du = (0.4, 0.3, 0.2), [], []
+    hs, dp, du, react = (0.4, 0.3, 0.2), [], [], []
     for h in hs:
         ms = mesh_of(scene, h)
         mech, ref = settled(ms, scene, 1.0)
@@ -91,10 +93,11 @@ def test_droplet_at_rest_has_the_laplace_pressure_under_refinement():
         du.append(max_displacement(mech))
         area = 4 * assemble(ms.mesh.comm, fem.form(interface_area(ms, mech.u)))
         assert abs(area / (4 * math.pi) - 1.0) < 0.05
-        assert abs(ref["reaction"]) < 2e-3
+        react.append(abs(ref["reaction"]))
         mech.destroy()
     assert order(dp, hs) >= 1.5 and order(du, hs) >= 1.5, (dp, du)
     assert dp[-1] < 6e-3 and du[-1] < 6e-3, (dp, du)
+    assert react[-1] < 1e-3 and react[-1] < react[0], react
 
 
 @pytest.mark.mpi
