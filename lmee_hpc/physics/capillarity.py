@@ -15,37 +15,48 @@ derivatives of the continuous displacement, so both cells of an interface facet 
 value; the integrand is nevertheless taken from the elastomer cell, picked per facet by a cell
 indicator (DOLFINx does not order the two sides of an interior facet by tag).
 
-**Reference state.** At λ = 1 the elastomer is stress-free and every LM cluster c is at its
-Laplace pressure P⁰_c: the elastomer cured around droplets that were already at their Laplace
-pressure. Spheres of radius r_i have P⁰ = 2γ̂/r_i; a cluster has one pressure, the droplets'
-volume-weighted mean Σ r_i³(2γ̂/r_i)/Σ r_i³ = 2γ̂ Σ r_i²/Σ r_i³ (2γ̂ for droplets of radius R,
-whatever the cluster's shape); the cylinder family has γ̂/r.
+**Reference state** (:class:`Capillarity` ``preload``; the spec's
+``material.capillary_reference``).
 
-On a sphere (or the cylinder) the capillary force and P⁰ balance; elsewhere they do not. At a
-sharp neck rim the two spheres' tensions add up to a line force, on a rounded neck the mean
-curvature differs from 2/R, droplets of unequal radius in one cluster have unequal Laplace
-pressures, and where the interface ends on a grip it pulls the end face (a cut through the
-composite, whose continuation would balance that pull). The cured composite holds that
-imbalance with whatever held the shape while it cured; here it is a *reference pre-load*: the
-dead load f₀ equal to the capillary force minus the pressures P⁰ at u = 0, on exactly those
-parts. Discretely, f₀ is the assembled vector of
+*Pre-loaded* (default): at λ = 1 the elastomer is stress-free in the cured shape and every LM
+cluster c is at its Laplace pressure P⁰_c, the elastomer cured around droplets that were already
+at their Laplace pressure. Spheres of radius r_i have 2γ̂/r_i; a cluster has one pressure, the
+droplets' volume-weighted mean 2γ̂ Σ r_i²/Σ r_i³ (2γ̂ for droplets of radius R, whatever the
+cluster's shape); the cylinder family has γ̂/r. On a sphere (or the cylinder) the capillary force
+and P⁰ balance; elsewhere not: a sharp neck rim carries the line force of the two spheres'
+tensions, a rounded neck's mean curvature differs from 2/R, unequal droplets in one cluster have
+unequal Laplace pressures. What held the shape while the elastomer cured holds that imbalance;
+here it is a dead *pre-load* f₀, the assembled vector of the capillary force minus the
+pressures P⁰ at u = 0,
 
-    γ̂ ∫_Γ₀ (I − N⊗N) : ∇v dA − Σ_c P⁰_c ∫_{LM_c} div v dV
+    f₀(v) = γ̂ ∫_Γ₀ (I − N⊗N) : ∇v dA − Σ_c P⁰_c ∫_{LM_c} div v dV,
 
-on the dofs whose interface facets do not all lie on one sphere (rims, neck fillets), on the
-end faces, and off the interface; on the dofs of facets that lie on one sphere i it is the
-continuum value (2γ̂/r_i − P⁰_c) ∫_{∂LM} v·N dA, zero for equal droplets (and zero on the
-cylinder). The faceted sphere's own residue — its discrete curvature differs from 2/r by
-O(h²) — is *not* pre-loaded: with it, the reference is not a critical point of the discrete
-capillary energy, and its tangent then has spurious negative directions from γ̂ ≈ 10 on
-(measured on a sphere at h = 0.3 R: one at γ̂ = 10, 32 at γ̂ = 30). Instead the λ = 1
-equilibrium is solved for (:func:`settle`): the faceted droplet relaxes by O(h²) to its
-discrete constant-curvature shape, P_c → P⁰_c, and the reaction of that state (an O(h²)
-residue) is the zero of the measured stress.
+kept on the displacement nodes whose interface facets do not all lie on one sphere (neck rims
+and fillets); on the nodes of a sphere i it is the continuum value −(P⁰_c − 2γ̂/r_i) ∫ v·N dA,
+zero for equal droplets; elsewhere zero. Not pre-loaded, on purpose:
 
-The pre-load is a dead load: it does not turn with the interface. That is exact where it
-vanishes and an approximation at necks; at large γ̂ a dead load on strongly curved rims can
-itself make the reference unstable, which the stability check of the pipeline reports.
+* the faceting of the spheres: the faceted sphere's discrete curvature differs from 2/r by
+  O(h²) and it has mesh-scale tangential residues. Pre-loaded too, u = 0 would be an exact
+  discrete equilibrium but not a critical point of the discrete capillary energy, whose tangent
+  then has spurious negative directions (one at γ̂ = 10, 32 at γ̂ = 30 on a sphere at
+  h = 0.3 R). Instead the λ = 1 equilibrium is solved for (:func:`settle`): the droplet relaxes
+  by O(h²) to its discrete constant-curvature shape and P_c → P⁰_c;
+* the end faces, where the interface pulls the grips (cuts through a longer composite): for
+  droplets cut at right angles that pull is along x, on grip rows, and only enters the reaction,
+  which is zeroed at λ = 1; a node-level pre-load there kept the cylinder's interface stress term
+  4 % off under refinement.
+
+A dead load does not turn with the surface: where the surface is not in capillary equilibrium
+the tangent softens tangential motions by about γ̂|κ||κ − κ⁰|, and at strongly curved rims the
+pre-loaded reference is unstable once γ̂ is not small against the rim's curvature (measured with
+rims rounded to 0.15 R: stable at γ̂ = 0.1, unstable from 0.3).
+
+*Relaxed*: no pre-load; at λ = 1 the interface tension reshapes the necks against the elastomer
+(same continuation), and the LM pressures are what that equilibrium gives.
+
+In either case the reaction of the λ = 1 state is the zero of the measured stress (a load cell
+is tared): a residue of O(h²) for the pre-loaded droplets, the grips' capillary pull when
+relaxed.
 """
 
 from __future__ import annotations
@@ -81,9 +92,9 @@ class Capillarity:
             meshed scene's ``lm_clusters``.
         centres, radii: the droplets (spheres) whose facets carry no pre-load, (n, 3) and (n,).
         cylinder_radius: radius of the cylinder family's LM, else None.
-        droplet_pressures: Laplace pressure 2γ̂/r_i of each droplet's own cluster minus its
-            own, P⁰_c − 2γ̂/r_i (zeros for equal droplets), (n,).
-        preload: apply the reference pre-load f₀ (False only for checks of the interface term).
+        droplet_pressures: P⁰_c − 2γ̂/r_i per droplet: its cluster's pressure minus its own
+            Laplace pressure (zeros for equal droplets), (n,).
+        preload: apply the reference pre-load f₀ (the pre-loaded reference); False: relaxed.
     """
 
     tension: float
