@@ -278,3 +278,36 @@ def test_cluster_pressures_follow_their_droplets():
     r = pair.radii
     assert cap.for_scene(pair, ms, 0.5).pressures == pytest.approx(
         (float(np.sum(r ** 2) / np.sum(r ** 3)),), rel=1e-12)
+
+
+def test_relaxed_reference_lets_a_neck_fill_in():
+    """``capillary_reference: relaxed``: no pre-load, so at λ = 1 the tension reshapes the
+    rounded neck of a k = 1.7 pair (ρ = 0.15 R, γ̂ = 0.1) against the elastomer. The tension does
+    work: the interface shrinks by 1.78 % from the cured shape, against 0.31 % for the
+    pre-loaded reference, where only the spheres' faceting relaxes (h = 0.4 R); the strained
+    elastomer carries part of the Laplace pressure (P = 0.79·2γ̂, pre-loaded 1.002·2γ̂); both
+    states are stable. Asserted: more than 3× the pre-loaded area change, P within (0.5, 0.95)
+    of 2γ̂ (pre-loaded within 2 % of it), no negative modes."""
+    from dolfinx import fem
+
+    from lmee_hpc.geometry.graph import overlap_links
+    from lmee_hpc.physics import capillarity as cap
+    from lmee_hpc.physics.dofs import assemble
+    from lmee_hpc.physics.mechanics import Mechanics
+
+    pair = droplet_scene(2.5, centres=((-0.85, 0.0, 0.0), (0.85, 0.0, 0.0)), radii=(1.0, 1.0))
+    pair = type(pair)(**{**vars(pair), "links": overlap_links(pair.centres, pair.radii)})
+    ms = mesh_of(pair, 0.4, fillet=0.15)
+    out = {}
+    for preload in (True, False):
+        mech = Mechanics(ms, capillarity=cap.for_scene(pair, ms, 0.1, preload=preload))
+        area = fem.form(cap.interface_area(ms, mech.u))
+        cured = assemble(ms.mesh.comm, area)
+        ref = cap.settle(mech)
+        out[preload] = (assemble(ms.mesh.comm, area) / cured - 1.0, ref["lm_pressure"][0] / 0.2,
+                        mech.negative_modes())
+        mech.destroy()
+    (a_pre, p_pre, n_pre), (a_rel, p_rel, n_rel) = out[True], out[False]
+    assert a_rel < 3.0 * a_pre < 0.0, out
+    assert 0.5 < p_rel < 0.95 and abs(p_pre - 1.0) < 0.02, out
+    assert n_pre == 0 and n_rel == 0, out
