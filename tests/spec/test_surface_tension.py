@@ -62,3 +62,10 @@ def test_tension_can_be_swept():
     plans = J(sweep={"grid": {"material.surface_tension": [0.0, 0.1, 1.0]}}).expand()
     assert [p.params["material.surface_tension"] for p in plans] == [0.0, 0.1, 1.0]
     assert plans[0].run_id == J().expand()[0].run_id
+
+
+def test_network_model_refuses_a_tension():
+    # the network model's link laws are calibrated without an interface energy
+    with pytest.raises(SpecInvalid, match=r"material\.surface_tension"):
+        J(material={"surface_tension": 0.6}, solver={"model": "network"}).expand()
+    assert J(solver={"model": "network"}).expand()[0].scene.material.surface_tension == 0.0
