@@ -1,4 +1,4 @@
-"""``lmee report curves|gamma|sample|capillary|accuracy``: PNG plots and CSV tables from the store."""
+"""``lmee report curves|gamma|sample|capillary|accuracy``: PNG plots and CSV tables of results."""
 
 from __future__ import annotations
 

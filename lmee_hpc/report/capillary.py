@@ -7,7 +7,8 @@ too: they are listed with their failure class and drawn as crosses on the lower 
 whose reference state had negative modes (unstable, see the run's
 ``checks.capillary_reference``) is drawn hollow.
 
-Files: ``capillary.csv``, ``capillary.txt`` (the readable table) and ``capillary.png``.
+Files: ``capillary.csv``, ``capillary.txt`` (the readable table, with each run's wall time: that
+of its last attempt for a failed run) and ``capillary.png``.
 """
 
 from __future__ import annotations
@@ -28,13 +29,15 @@ _MATERIAL = ("material.surface_tension", "material.capillary_reference")
 
 
 def _facts(store: Store, run_ids: list[str]) -> dict[str, dict[str, Any]]:
-    """Per run: γ_s/(μR) and reference kind from its scene; reference negative modes."""
+    """Per run: γ_s/(μR) and reference kind from its scene; reference negative modes; how long
+    its last attempt took (claim to finish: the wall time of a failed run)."""
     with store.read() as s:
-        rows = s.execute(select(Run.run_id, Run.scene, Result.record)
+        rows = s.execute(select(Run.run_id, Run.scene, Result.record, Run.claimed_at,
+                                Run.finished_at)
                          .outerjoin(Result, Result.run_id == Run.run_id)
                          .where(Run.run_id.in_(run_ids))).all()
     out = {}
-    for run_id, scene, record in rows:
+    for run_id, scene, record, claimed, finished in rows:
         spec = json.loads(scene)
         mat = spec.get("material", {})
         tension = float(mat.get("surface_tension", 0.0))
@@ -43,7 +46,8 @@ def _facts(store: Store, run_ids: list[str]) -> dict[str, dict[str, Any]]:
         ref = checks.get("capillary_reference", {})
         out[run_id] = {"number": number,
                        "reference": mat.get("capillary_reference", "preloaded"),
-                       "negative_modes": ref.get("negative_modes")}
+                       "negative_modes": ref.get("negative_modes"),
+                       "attempt_s": (finished - claimed) if claimed and finished else None}
     return out
 
 
@@ -68,16 +72,18 @@ def capillary_report(store: Store, jobs: Iterable[str], out_dir: str | Path,
         points.append({"scene": name.strip(), "reference": f["reference"], "number": f["number"],
                        "G": r.get("gauge_factor"), "state": r["state"],
                        "failure_class": r.get("failure_class"), "job": r["job"],
-                       "negative_modes": f["negative_modes"], "run_id": r["run_id"]})
+                       "negative_modes": f["negative_modes"], "run_id": r["run_id"],
+                       "wall_time_s": r.get("wall_time_s") if r["state"] == "DONE"
+                       else f["attempt_s"]})
     points.sort(key=lambda p: (p["scene"], p["reference"], p["number"]))
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     header = ["scene", "reference", "gamma_s_over_mu_R", "G", "state", "failure_class",
-              "reference_negative_modes", "job", "run_id"]
+              "reference_negative_modes", "wall_time_s", "job", "run_id"]
     table = [[p["scene"], p["reference"], p["number"], p["G"], p["state"], p["failure_class"],
-              p["negative_modes"], p["job"], p["run_id"]] for p in points]
+              p["negative_modes"], p["wall_time_s"], p["job"], p["run_id"]] for p in points]
     files = [write_csv(out / "capillary.csv", header, table)]
-    (out / "capillary.txt").write_text(_text(header[:7], [t[:7] for t in table]),
+    (out / "capillary.txt").write_text(_text(header[:8], [t[:8] for t in table]),
                                        encoding="utf-8")
     files.append(out / "capillary.txt")
     files.append(_plot(points, out / "capillary.png"))

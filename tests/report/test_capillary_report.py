@@ -65,3 +65,4 @@ def test_capillary_report_places_every_run_on_the_elastocapillary_axis(store, db
     assert {r["scene"] for r in rows} == {"linear k=1.7 n=2"}
     assert (out / "capillary.png").read_bytes()[:4] == b"\x89PNG"
     assert "NEWTON_DIVERGED" in (out / "capillary.txt").read_text()
+    assert all(float(r["wall_time_s"]) >= 0.0 for r in rows)  # failed runs: their attempt
