@@ -131,9 +131,9 @@ def solve_scene(spec: SceneSpec, scene, comm: MPI.Comm = MPI.COMM_WORLD, progres
             if mat.capillary_reference == "preloaded":
                 exc.message += (f": necks held by the dead pre-load are unstable at "
                                 f"γ_s/(μR) = {tension:.3g} once it is not small against their "
-                                "rims' curvature (above about 0.3 for rims of 0.15 R); "
-                                "material.capillary_reference: relaxed lets them reshape, or "
-                                "lower material.surface_tension")
+                                "rims' curvature (above about 0.3 for the default rims of "
+                                "0.15 R); material.capillary_reference: relaxed lets them "
+                                "reshape, or lower material.surface_tension")
             else:
                 exc.message += (": lower material.surface_tension or refine the interface "
                                 "mesh (mesh.h)")

@@ -31,9 +31,9 @@ pressures P⁰ at u = 0,
 
     f₀(v) = γ̂ ∫_Γ₀ (I − N⊗N) : ∇v dA − Σ_c P⁰_c ∫_{LM_c} div v dV,
 
-kept on the displacement nodes whose interface facets do not all lie on one sphere (neck rims
-and fillets); on the nodes of a sphere i it is the continuum value −(P⁰_c − 2γ̂/r_i) ∫ v·N dA,
-zero for equal droplets; elsewhere zero. Not pre-loaded, on purpose:
+kept on the displacement nodes whose interface facets do not all lie on one sphere (sharp neck
+rims and the rings of rounded ones); on the nodes of a sphere i it is the continuum value
+−(P⁰_c − 2γ̂/r_i) ∫ v·N dA, zero for equal droplets; elsewhere zero. Not pre-loaded, on purpose:
 
 * the faceting of the spheres: the faceted sphere's discrete curvature differs from 2/r by
   O(h²) and it has mesh-scale tangential residues. Pre-loaded too, u = 0 would be an exact
@@ -49,7 +49,7 @@ zero for equal droplets; elsewhere zero. Not pre-loaded, on purpose:
 A dead load does not turn with the surface: where the surface is not in capillary equilibrium
 the tangent softens tangential motions by about γ̂|κ||κ − κ⁰|, and at strongly curved rims the
 pre-loaded reference is unstable once γ̂ is not small against the rim's curvature (measured with
-rims rounded to 0.15 R: stable at γ̂ = 0.1, unstable from 0.3).
+the default rims, ρ = 0.15 R: stable up to γ̂ = 0.3, not reached beyond γ̂ = 0.34).
 
 *Relaxed*: no pre-load; at λ = 1 the interface tension reshapes the necks against the elastomer
 (same continuation), and the LM pressures are what that equilibrium gives.
@@ -135,8 +135,8 @@ def cluster_droplets(ms, scene) -> list[np.ndarray]:
 
     The droplets form clusters through their overlap links; each LM cell tag is matched to the
     cluster whose droplets are nearest (signed distance |x − c_i| − r_i) to a sample of its
-    cells' midpoints, by majority over ranks (cells in fillet rings lie just outside the
-    spheres, but nearest to the two droplets of their neck).
+    cells' midpoints, by majority over ranks (cells in the rim ring of a rounded neck lie just
+    outside the spheres, but nearest to the two droplets of their neck).
     """
     from dolfinx.mesh import compute_midpoints
     from scipy.sparse import coo_matrix
@@ -274,7 +274,7 @@ class InterfaceNodes:
     Attributes:
         rows: (n, 3) rows of the node's x, y, z components in the mechanics' dof layout.
         sphere: (n,) the sphere all the node's interface facets lie on (the cylinder counts as
-            sphere 0), or −1 (facets on several surfaces or none: neck rims and fillets).
+            sphere 0), or −1 (facets on several surfaces or none: sharp rims and rim rings).
         end_face: (n,) the node lies on x = 0 or x = L (where the interface meets a grip).
     """
 

@@ -42,11 +42,12 @@ def droplet_scene(half: float, centres=((0.0, 0.0, 0.0),), radii=(1.0,)):
                  mirror=mirror)
 
 
-def mesh_of(scene, h, comm=MPI.COMM_WORLD, fillet=0.0):
+def mesh_of(scene, h, comm=MPI.COMM_WORLD):
+    """The scene meshed with the default neck rims (ρ = 0.15 R where a neck can have it)."""
     from lmee_hpc.mesh import build_mesh
     from lmee_hpc.spec.scene import MeshOptions
 
-    return build_mesh(scene, MeshOptions(h=h, h_far=1.0, neck_fillet=fillet), comm)
+    return build_mesh(scene, MeshOptions(h=h, h_far=1.0), comm)
 
 
 def settled(ms, scene, tension, lm_model="fluid_cavity"):
@@ -73,9 +74,9 @@ def test_droplet_at_rest_has_the_laplace_pressure_under_refinement():
     sphere), so its rest state is solved for. The faceted sphere's discrete curvature exceeds
     2/R by O(h²): P → 2γ̂ and u → 0 at second order. Measured (h = 0.4, 0.3, 0.2 R):
     P/2γ̂ − 1 = 1.66e-2, 1.00e-2, 5.0e-3 (order 1.7); max|u| = 1.6e-2, 1.0e-2, 5.2e-3 R;
-    interface area 4π(1 − 3.5 %, 1.8 %, 0.9 %). Asserted: order ≥ 1.5 for both, and the finest
+    interface area 4π(1 − 3.5 %, 2.1 %, 1.05 %). Asserted: order ≥ 1.5 for both, and the finest
     within 0.6 % / 0.006 R. The reaction of the rest state on the grips is a discretisation
-    residue (1.4e-3, 8e-4, 1.5e-4 μR² on Debian 12's meshes, against the 1.57 μR² the interface
+    residue (1.4e-3, 8.3e-4, 1.5e-4 μR² on Debian 12's meshes, against the 1.57 μR² the interface
     carries across a quarter equator): asserted below 1e-3 on the finest mesh and falling.
     """
     from dolfinx import fem
@@ -111,7 +112,9 @@ def test_interface_term_is_the_same_on_one_and_all_ranks():
     for scene in (droplet_scene(2.0), pair):
         values = []
         for comm in (MPI.COMM_WORLD, MPI.COMM_SELF):
-            ms = mesh_of(scene, 0.5, comm, fillet=0.15 if scene is pair else 0.0)
+            ms = mesh_of(scene, 0.5, comm)
+            if scene is pair:
+                assert [r.rho for r in ms.rims] == [0.15]
             mech, ref = settled(ms, scene, 1.0 if scene is not pair else 0.1)
             values.append((ref["lm_pressure"][0], ref["reaction"], mech.capillarity.preload.norm(),
                            max_displacement(mech)))
@@ -234,9 +237,11 @@ def test_soft_solid_model_gives_the_same_capillary_droplet():
 
 def test_extreme_tensions_converge_or_fail_classified():
     """γ̂ = 1e-3 is γ̂ = 0 to first order (shape and stiffness within 1e-3 relative); γ̂ = 1e3
-    makes the droplet a slip sphere that stays round (ζ/ε = 0.002; the ratio to theory within 2 %
-    of the mesh's ratio at γ̂ = 0): the continuation of the rest state copes. A neck pre-loaded at
-    γ̂ = 1e3 cannot hold: the run ends with a classified failure, never a NaN."""
+    makes the droplet a slip sphere that stays round (ζ/ε = 0.002; measured 0.960 of theory
+    against the mesh's 0.956 at γ̂ = 0, asserted within 2 % of it): the continuation of the rest
+    state copes. A neck pre-loaded at γ̂ = 1e3 (default rim, ρ = 0.15 R) cannot hold: the run
+    ends with a classified failure, never a NaN (measured: NEWTON_DIVERGED once the
+    continuation has reached γ̂ = 0.34), and the message points to the relaxed reference."""
     scene = droplet_scene(3.2)
     ms = mesh_of(scene, 0.4)
     base = _strain_a_droplet(ms, scene, 0.0)
@@ -246,15 +251,12 @@ def test_extreme_tensions_converge_or_fail_classified():
     # against theory, relative to this mesh's own bias at γ̂ = 0 (0.96 of 5/3 at h = 0.4 R)
     assert ratio / ((5 / 3) / (1 + 5e3 / 6)) == pytest.approx(base[0] / (5 / 3), rel=0.02)
     pair = spec({"family": "linear", "n": 1, "k": 1.7, "radius": 1.0}, lambda_max=1.1, steps=1,
-                h=0.5, material={"mu": 1.0, "surface_tension": 1e3},
-                mesh={"neck_fillet": 0.15})
-    try:
-        r = run_scene(pair)
-    except LmeeError as exc:
-        assert exc.failure_class in ("NEWTON_DIVERGED", "ELEMENT_INVERTED", "LINEAR_SOLVER_FAILED")
-    else:
-        for s in r.steps:
-            assert all(math.isfinite(v) for v in (s.dR, s.stress, *s.lm_pressure))
+                h=0.5, material={"mu": 1.0, "surface_tension": 1e3})
+    with pytest.raises(LmeeError) as failed:
+        run_scene(pair)
+    assert failed.value.failure_class in ("NEWTON_DIVERGED", "ELEMENT_INVERTED",
+                                          "LINEAR_SOLVER_FAILED"), failed.value
+    assert "capillary_reference: relaxed" in failed.value.message
 
 
 def test_cluster_pressures_follow_their_droplets():
@@ -282,10 +284,10 @@ def test_cluster_pressures_follow_their_droplets():
 
 def test_relaxed_reference_lets_a_neck_fill_in():
     """``capillary_reference: relaxed``: no pre-load, so at λ = 1 the tension reshapes the
-    rounded neck of a k = 1.7 pair (ρ = 0.15 R, γ̂ = 0.1) against the elastomer. The tension does
-    work: the interface shrinks by 1.78 % from the cured shape, against 0.31 % for the
-    pre-loaded reference, where only the spheres' faceting relaxes (h = 0.4 R); the strained
-    elastomer carries part of the Laplace pressure (P = 0.79·2γ̂, pre-loaded 1.002·2γ̂); both
+    rounded neck of a k = 1.7 pair (default rim ρ = 0.15 R, γ̂ = 0.1) against the elastomer. The
+    tension does work: the interface shrinks by 1.79 % from the cured shape, against 0.31 % for
+    the pre-loaded reference, where only the spheres' faceting relaxes (h = 0.4 R); the strained
+    elastomer carries part of the Laplace pressure (P = 0.79·2γ̂, pre-loaded 1.001·2γ̂); both
     states are stable. Asserted: more than 3× the pre-loaded area change, P within (0.5, 0.95)
     of 2γ̂ (pre-loaded within 2 % of it), no negative modes."""
     from dolfinx import fem
@@ -297,7 +299,8 @@ def test_relaxed_reference_lets_a_neck_fill_in():
 
     pair = droplet_scene(2.5, centres=((-0.85, 0.0, 0.0), (0.85, 0.0, 0.0)), radii=(1.0, 1.0))
     pair = type(pair)(**{**vars(pair), "links": overlap_links(pair.centres, pair.radii)})
-    ms = mesh_of(pair, 0.4, fillet=0.15)
+    ms = mesh_of(pair, 0.4)
+    assert [r.rho for r in ms.rims] == [0.15]
     out = {}
     for preload in (True, False):
         mech = Mechanics(ms, capillarity=cap.for_scene(pair, ms, 0.1, preload=preload))
