@@ -425,6 +425,7 @@ def _settle_failed(out, reached: float):
     if out.converged:
         raise ElementInverted(f"det F ≤ 0 in the reference state under surface tension "
                               f"({where})", lam=1.0)
+    last = ("a non-finite residual" if out.reason == "nan"
+            else f"{out.reason}, residual {out.residual:.3g}")
     raise NewtonDiverged(f"the reference state under surface tension did not converge "
-                         f"({where}; last: {out.reason}, residual {out.residual:.3g})",
-                         lam=1.0, reason=out.reason)
+                         f"({where}; last step: {last})", lam=1.0, reason=out.reason)
