@@ -314,3 +314,16 @@ def test_relaxed_reference_lets_a_neck_fill_in():
     assert a_rel < 3.0 * a_pre < 0.0, out
     assert 0.5 < p_rel < 0.95 and abs(p_pre - 1.0) < 0.02, out
     assert n_pre == 0 and n_rel == 0, out
+
+
+def test_sharp_rims_under_tension_are_a_warning():
+    """A sharp neck (``neck_fillet: 0``) under surface tension carries the line force of the two
+    spheres' tensions, whose elastic displacement grows like the log of the rim cells' size:
+    the run says so. Pre-loaded at γ̂ = 0.1 its reference is also unstable (measured: 6
+    negative modes at h = 0.4 R), which is a warning too, not a failure."""
+    r = run_scene(spec({"family": "linear", "n": 1, "k": 1.7, "radius": 1.0}, lambda_max=1.05,
+                       steps=1, h=0.5, material={"mu": 1.0, "surface_tension": 0.1},
+                       mesh={"neck_fillet": 0.0}))
+    assert [n["rho"] for n in r.neck_rims] == [0.0]
+    assert any("sharp neck rim" in w and "mesh.neck_fillet" in w for w in r.warnings), r.warnings
+    assert all(math.isfinite(s.dR) for s in r.steps)
