@@ -101,15 +101,20 @@ def _text(header: list[str], table: list[list[Any]]) -> str:
 
 def _plot(points: list[dict[str, Any]], path: Path) -> Path:
     plt = pyplot()
-    fig, ax = plt.subplots(figsize=(7.2, 4.8), dpi=120)
+    fig, ax = plt.subplots(figsize=(10.0, 4.8), dpi=120)
     scenes = sorted({p["scene"] for p in points})
     colours = {s: f"C{i % 10}" for i, s in enumerate(scenes)}
     styles = {"preloaded": ("-", "o"), "relaxed": ("--", "s")}
     done = [p for p in points if p["state"] == "DONE" and p["G"] is not None]
     lows = [p["G"] for p in done]
-    floor = (min(lows) - 0.1 * (max(lows) - min(lows) + 0.1)) if lows else 0.0
-    for scene in scenes:
+    spread = (max(lows) - min(lows) + 0.1) if lows else 1.0
+    floor = (min(lows) - 0.1 * spread) if lows else 0.0
+    for k, scene in enumerate(scenes):
         base = [p for p in done if p["scene"] == scene and p["number"] == 0.0]
+        for p in base:  # drawn once, also where no run with a tension finished
+            ax.plot([p["number"]], [p["G"]], marker="o", color=colours[scene], ms=5, ls="none",
+                    label=None if any(q["scene"] == scene and q["number"] > 0.0 for q in done)
+                    else scene)
         for ref, (ls, marker) in styles.items():
             series = base + [p for p in done if p["scene"] == scene and p["reference"] == ref
                              and p["number"] > 0.0]
@@ -124,14 +129,17 @@ def _plot(points: list[dict[str, Any]], path: Path) -> Path:
                         mfc="none" if hollow else colours[scene], ms=5, ls="none")
         for p in points:
             if p["scene"] == scene and p["state"] == "FAILED":
-                ax.plot([p["number"]], [floor], marker="x", color=colours[scene], ms=6,
-                        ls="none")
+                # one row of crosses per scene, so that failures at one γ̂ do not hide each other
+                ax.plot([p["number"]], [floor - 0.04 * spread * k], marker="x",
+                        color=colours[scene], ms=6, ls="none")
     ax.axhline(2.0, color="k", ls=":", lw=1, label="Pouillet G = 2")
     ax.set_xscale("symlog", linthresh=0.1)
+    top = max((p["number"] for p in points), default=1.0)
+    ax.set_xlim(-0.02, max(1.0, 1.5 * top))
     ax.set_xlabel("elastocapillary number γ_s/(μR)")
     ax.set_ylabel("gauge factor G = d(ΔΩ/Ω₀)/dλ at λ = 1")
     ax.set_title("solid: pre-loaded necks, dashed: relaxed necks; hollow: unstable reference;"
                  " ×: run failed", fontsize=8)
     ax.grid(alpha=0.3)
-    ax.legend(fontsize=6)
+    ax.legend(fontsize=6, loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0.0)
     return save(fig, path)
