@@ -2,10 +2,10 @@
 # (material.capillary_reference: relaxed); γ_s/(μR) = 0 is in that job.
 #   nice -n 10 lmee run jobs/fig-surface-tension-horseshoe-relaxed.yaml
 name: fig-surface-tension-horseshoe-relaxed
-geometry: {family: horseshoe, periods: 1, radius: 1.0e-5, a_min: 0.3}
+geometry: {family: horseshoe, periods: 1, radius: 1.0e-5}
 material: {mu: 1.0e+5, capillary_reference: relaxed}
 loading: {lambda_max: 1.3, steps: 3}
-mesh: {h: 0.3}
+mesh: {h: 0.4}
 sweep:
   grid:
     material.surface_tension: [0.1, 1.0, 10.0]

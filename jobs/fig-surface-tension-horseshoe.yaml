@@ -1,16 +1,14 @@
 # Surface tension of the liquid metal: G against γ_s/(μR) ∈ {0, 0.1, 1, 10} for the seed
 # paper's three horseshoe cases (γ = 0.68, 1.47, 2.02), the cured shape pre-loaded at λ = 1;
 # fig-surface-tension-horseshoe-relaxed.yaml has the relaxed reference. μR = 1 N/m (see
-# fig-surface-tension-linear.yaml). The necks take the default rim: these horseshoes cannot have
-# a uniform ρ = 0.15 R (the end neck's fillet crosses x = 0 off the symmetry planes; with k2 = 1.9
-# a fillet reaches a third droplet), so they are rounded once the default rounds each neck as far
-# as it can, and sharp before.
+# fig-surface-tension-linear.yaml). The necks take the default rims: each is rounded as far as
+# it can be up to ρ = 0.15 R (neck_rims of each run records its ρ).
 #   nice -n 10 lmee run jobs/fig-surface-tension-horseshoe.yaml
 name: fig-surface-tension-horseshoe
-geometry: {family: horseshoe, periods: 1, radius: 1.0e-5, a_min: 0.3}
+geometry: {family: horseshoe, periods: 1, radius: 1.0e-5}
 material: {mu: 1.0e+5}
 loading: {lambda_max: 1.3, steps: 3}
-mesh: {h: 0.3}
+mesh: {h: 0.4}
 sweep:
   grid:
     material.surface_tension: [0.0, 0.1, 1.0, 10.0]
