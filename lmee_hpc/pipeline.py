@@ -74,6 +74,12 @@ def gauge_factor(lams, dRs) -> tuple[float | None, str]:
     return G, f"quadratic through the origin, first {len(pts)} steps"
 
 
+def elastocapillary_number(spec: SceneSpec) -> float:
+    """γ_s/(μR): the interface tension in the units of the mechanics (0 without one)."""
+    mat = spec.material
+    return mat.surface_tension / (mat.mu * spec.geometry.radius)
+
+
 def run_scene(spec: SceneSpec, comm: MPI.Comm = MPI.COMM_WORLD, progress=None) -> RunResult:
     """Run one scene (collective). Raises an :class:`~lmee_hpc.errors.LmeeError` subclass.
 
@@ -123,11 +129,43 @@ def solve_scene(spec: SceneSpec, scene, comm: MPI.Comm = MPI.COMM_WORLD, progres
     factor = ms.symmetry_factor
     area = float(np.prod((ms.box_hi - ms.box_lo)[1:]))  # reduced cross-section, R²
     need_mechanics = ld.lambda_max != 1.0
+    tension = elastocapillary_number(spec)
     mech = None
     if need_mechanics:
+        capillarity = None
+        if tension > 0.0:
+            from .physics import capillarity as cap
+            capillarity = cap.for_scene(scene, ms, tension,
+                                        preload=mat.capillary_reference == "preloaded")
         mech = Mechanics(ms, lm_model=mat.lm_model, lm_ratio=mat.lm_ratio, quadrature_degree=sol.quadrature_degree,
                          rtol=sol.newton_rtol, atol=sol.newton_atol, max_it=sol.newton_max_it,
-                         linear_solver=sol.mechanics, timings=timings)
+                         linear_solver=sol.mechanics, timings=timings, capillarity=capillarity)
+    reference = {"reaction": 0.0}
+    warnings: list[str] = []
+    if mech is not None and mech.capillarity is not None:
+        from .physics.capillarity import settle
+        try:
+            reference = settle(mech)
+        except LmeeError as exc:
+            mech.destroy()
+            if mat.capillary_reference == "preloaded":
+                exc.message += (f": necks held by the dead pre-load are unstable at "
+                                f"γ_s/(μR) = {tension:.3g} once it is not small against their "
+                                "rims' curvature (above about 0.3 for the default rims of "
+                                "0.15 R); material.capillary_reference: relaxed lets them "
+                                "reshape, or lower material.surface_tension")
+            else:
+                exc.message += (": lower material.surface_tension or refine the interface "
+                                "mesh (mesh.h)")
+            raise
+        reference["negative_modes"] = modes = mech.negative_modes()
+        if modes:
+            warnings.append(
+                f"the reference state under surface tension γ_s/(μR) = {tension:.3g} is "
+                f"unstable ({modes} negative mode(s) of the constrained tangent stiffness at "
+                "λ = 1): it is an equilibrium a real sample would leave"
+                + ("; with the necks held by the pre-load, material.capillary_reference: "
+                   "relaxed lets them reshape" if mat.capillary_reference == "preloaded" else ""))
     es = Electrostatics(ms, mech, degree=sol.electro_degree, rtol=sol.electro_rtol,
                         timings=timings, terminals=scene.terminals)
     dual = None
@@ -149,7 +187,6 @@ def solve_scene(spec: SceneSpec, scene, comm: MPI.Comm = MPI.COMM_WORLD, progres
     pressure_ok = True
     stability = {"checked": False, "first_unstable_lambda": None, "max_negative_modes": 0,
                  "softest_mode": None}
-    warnings: list[str] = []
     try:
         for i, lam in enumerate(lams if need_mechanics else []):
             krylov_before = mech.krylov_iterations
@@ -185,7 +222,7 @@ def solve_scene(spec: SceneSpec, scene, comm: MPI.Comm = MPI.COMM_WORLD, progres
             omega_hat = es.resistance() / factor
             omega_up_hat = dual.upper_bound() / factor if dual is not None else None
             lm = mech.lm_state()
-            stress_hat = mech.reaction() / area
+            stress_hat = (mech.reaction() - reference["reaction"]) / area
             rec = StepRecord(
                 lam=lam, omega=omega_hat / (sigma * R), dR=omega_hat / omega0_hat - 1.0,
                 stress=stress_hat * mu, stress_dimless=stress_hat,
@@ -214,6 +251,13 @@ def solve_scene(spec: SceneSpec, scene, comm: MPI.Comm = MPI.COMM_WORLD, progres
     warnings.extend(_short_snap_warning(ms.info.get("refine")))
     if need_mechanics:
         warnings.extend(_thin_neck_warning(scene, ms.rims))
+        sharp = sum(1 for r in ms.rims if r.rho <= 0.0)
+        if tension > 0.0 and sharp:
+            warnings.append(f"surface tension with {sharp} sharp neck rim(s): the two spheres' "
+                            "tensions pull each sharp rim with a line force, under which the "
+                            "elastomer's displacement grows like the log of the rim cells' "
+                            "size, so the answer depends on the mesh there; round the necks "
+                            "(mesh.neck_fillet; neck_rims says why a rim was left sharp)")
     fields = recorder.fields() if recorder is not None else {}
     es.destroy()
 
@@ -261,10 +305,18 @@ def solve_scene(spec: SceneSpec, scene, comm: MPI.Comm = MPI.COMM_WORLD, progres
                                                for s in steps), default=0.0),
                 "electro_direct_fallbacks": es.fallbacks,
                 **({"refinement": ms.info["refine"]} if spec.mesh.refine else {}),
+                **({"capillary_reference": {
+                    "kind": mat.capillary_reference,
+                    "newton_iterations": reference["newton_iterations"],
+                    "stress_dimless": reference["reaction"] / area,
+                    "lm_pressure": reference["lm_pressure"],
+                    "negative_modes": reference["negative_modes"]}} if "lm_pressure" in reference
+                   else {}),
                 "stability": stability,
                 "resistance_bound": "Ω_h ≤ Ω (conforming energy: conductance over-estimated)"},
         fields=fields, warnings=warnings, neck_rims=neck_rims(ms.rims),
         resistance_bounds=bounds,
+        surface_tension=mat.surface_tension, elastocapillary_number=tension,
     )
 
 
@@ -388,7 +440,8 @@ def _not_percolating(spec, scene, comm, timings, t_start) -> RunResult:
         solver_options={"mechanics": "skipped (does not percolate)"}, ranks=comm.size,
         memory_peak_mb=comm.allreduce(
             resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0, op=MPI.MAX),
-        checks={}, percolates=False)
+        checks={}, percolates=False, surface_tension=spec.material.surface_tension,
+        elastocapillary_number=elastocapillary_number(spec))
 
 
 def _check_step(rec: StepRecord) -> None:
@@ -405,4 +458,4 @@ def _check_step(rec: StepRecord) -> None:
                                  f"λ = {rec.lam:.6g} (allowed {LM_VOLUME_TOL:g})", lam=rec.lam)
 
 
-__all__ = ["run_scene", "solve_scene", "gauge_factor", "LmeeError"]
+__all__ = ["run_scene", "solve_scene", "gauge_factor", "elastocapillary_number", "LmeeError"]

@@ -105,6 +105,8 @@ class RunResult:
     #: error estimate per quantity (omega0, dR_at_lambda_max, gauge_factor): value, error,
     #: method, order, uncertainty, reason; see lmee_hpc.errorest
     errors: dict[str, Any] = field(default_factory=dict)
+    surface_tension: float = 0.0         # γ_s of the LM–elastomer interface, N/m
+    elastocapillary_number: float = 0.0  # γ_s/(μR)
     fields: dict[str, Any] = field(default_factory=dict, repr=False)  # arrays for HDF5, if asked
 
     def curve(self) -> list[dict[str, float]]:
