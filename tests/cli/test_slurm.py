@@ -21,7 +21,7 @@ pytestmark = pytest.mark.serial
 DATA = Path(__file__).resolve().parent / "data"
 JOB_ID = "0123456789abcdef" * 4
 FIXED = dict(job_name="sweep", job_ids=[JOB_ID], db_url="postgresql+psycopg://lmee:pw@dbhost/lmee",
-             results=Path("/shared/lmee-results"), workdir=Path("/home/u/lmee"),
+             results=Path("/scratch/lmee-results"), workdir=Path("/home/u/lmee"),
              lmee="/home/u/lmee/.venv/bin/lmee", time_limit="02:00:00", partition="compute",
              account="proj42")
 

@@ -20,7 +20,7 @@
 #SBATCH --cpus-per-task=1
 #SBATCH --time=02:00:00
 #SBATCH --signal=TERM@120
-#SBATCH --output=/shared/lmee-results/slurm/sweep/%x-%A_%a.out
+#SBATCH --output=/scratch/lmee-results/slurm/sweep/%x-%A_%a.out
 #SBATCH --partition=compute
 #SBATCH --account=proj42
 set -euo pipefail
@@ -29,11 +29,11 @@ set -euo pipefail
 export OPENBLAS_NUM_THREADS=1 OMP_NUM_THREADS=1 MKL_NUM_THREADS=1
 # Form-compilation cache (FFCx/DOLFINx JIT under $XDG_CACHE_HOME/fenics) on a shared path,
 # so forms are compiled once and not again by every node.
-export XDG_CACHE_HOME=/shared/lmee-results/cache
+export XDG_CACHE_HOME=/scratch/lmee-results/cache
 # Database: $LMEE_DB from the submitting environment (sbatch exports it; keep a password in
 # ~/.pgpass, not here), else this password-less URL.
 export LMEE_DB="${LMEE_DB:-postgresql+psycopg://lmee@dbhost/lmee}"
-export LMEE_RESULTS=/shared/lmee-results
+export LMEE_RESULTS=/scratch/lmee-results
 mkdir -p "$XDG_CACHE_HOME"
 
 cd /home/u/lmee
