@@ -136,11 +136,16 @@ def test_thin_sharp_necks_are_flagged():
 
 def test_half_and_full_models_agree():
     """A planar scene (sawtooth: mirror plane z = 0) solved on the half model and on the full
-    model: same Ω0 and ΔΩ/Ω0 within the discretisation error (2 %: the two meshes differ)."""
+    model: same Ω0 and ΔΩ/Ω0 within the discretisation error (2 %: the two meshes differ).
+
+    The half model carries half the volume plus the unknowns on its mirror plane, which at this
+    coarse mesh and with the rims' finer cells there are many: measured 0.596 of the full
+    model's mechanics unknowns on Debian 12 (gmsh 4.11) and 0.613 on Debian 13 (gmsh 4.13);
+    a model that ignored the mirror would be near 1."""
     geo = {"family": "sawtooth", "n": 2}
     half = run_scene(spec(geo, h=0.6))
     full = run_scene(spec(geo, h=0.6, mesh={"symmetry": "none"}))
     assert half.symmetry == ["z"] and full.symmetry == []
-    assert half.dofs["mechanics"] < 0.6 * full.dofs["mechanics"]
+    assert half.dofs["mechanics"] < 0.65 * full.dofs["mechanics"]
     assert half.omega0_dimless == pytest.approx(full.omega0_dimless, rel=0.02)
     assert [s.dR for s in half.steps] == pytest.approx([s.dR for s in full.steps], rel=0.02)
