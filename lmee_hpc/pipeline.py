@@ -20,7 +20,6 @@ from __future__ import annotations
 
 import logging
 import math
-import resource
 import time
 
 import numpy as np
@@ -28,6 +27,7 @@ from mpi4py import MPI
 
 from . import __version__
 from .errors import ElementInverted, LmeeError, NewtonDiverged, QualityCheckFailed
+from .resources import peak_mb, reset_peak
 from .result import RunResult, StepRecord
 from .spec.scene import SceneSpec
 
@@ -87,6 +87,7 @@ def run_scene(spec: SceneSpec, comm: MPI.Comm = MPI.COMM_WORLD, progress=None) -
     mesh for its error estimate (:func:`lmee_hpc.errorest.two_level`). With
     ``solver.model = "network"`` the run is :func:`lmee_hpc.network.model.run_network`.
     """
+    reset_peak()  # memory_peak_mb is this run's, not the worker process's so far
     if spec.solver.model == "network":  # droplets as resistors: no mesh, no dolfinx
         from .network.model import run_network
         return run_network(spec, comm, progress=progress)
@@ -266,8 +267,7 @@ def solve_scene(spec: SceneSpec, scene, comm: MPI.Comm = MPI.COMM_WORLD, progres
     dR_max = last.dR if last else 0.0
     secant = (dR_max / (ld.lambda_max - 1.0)) if last and ld.lambda_max != 1.0 else None
     path = scene.path
-    peak_kb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
-    memory = comm.allreduce(peak_kb / 1024.0, op=MPI.MAX)
+    memory = comm.allreduce(peak_mb(), op=MPI.MAX)
     versions = compat.versions()
     versions.update({"gmsh": ms.gmsh_version, "lmee_hpc": __version__})
     solver_options = dict(mech.solver_options) if mech else {"mechanics": "skipped (λ_max = 1)"}
@@ -438,8 +438,7 @@ def _not_percolating(spec, scene, comm, timings, t_start) -> RunResult:
         timings=timings, wall_time_s=timings["total"],
         versions={**compat.versions(), "lmee_hpc": __version__},
         solver_options={"mechanics": "skipped (does not percolate)"}, ranks=comm.size,
-        memory_peak_mb=comm.allreduce(
-            resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0, op=MPI.MAX),
+        memory_peak_mb=comm.allreduce(peak_mb(), op=MPI.MAX),
         checks={}, percolates=False, surface_tension=spec.material.surface_tension,
         elastocapillary_number=elastocapillary_number(spec))
 

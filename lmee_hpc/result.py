@@ -88,7 +88,7 @@ class RunResult:
     versions: dict[str, str]
     solver_options: dict[str, Any]
     ranks: int
-    memory_peak_mb: float              # max over ranks of the peak resident set size
+    memory_peak_mb: float              # max over ranks of the peak resident set size of this run
     checks: dict[str, Any]             # quality checks and their outcome
     error_estimate: float | None = None  # |f_h − f∞| of the quantity in error_detail
     error_method: str | None = None    # how: see lmee_hpc.errorest ("richardson", …); None: none

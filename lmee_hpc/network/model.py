@@ -28,13 +28,13 @@ Serial: on a group of several ranks, rank 0 computes and broadcasts the result.
 from __future__ import annotations
 
 import math
-import resource
 import time
 
 import numpy as np
 
 from .. import __version__
 from ..errors import GeometryInvalid, SpecInvalid
+from ..resources import peak_mb, reset_peak
 from ..result import RunResult, StepRecord
 from .graph import (Network, boolean_placement, build_network, coverage, path_of_least_resistance,
                     path_statistics)
@@ -131,6 +131,7 @@ def resolve_law(name: str) -> LinkLaw:
 
 def run_network(spec, comm=None, progress=None) -> RunResult:
     """Run one scene with the network model (collective: rank 0 computes, all ranks return it)."""
+    reset_peak()
     if comm is not None and comm.size > 1:
         res, err = None, None
         if comm.rank == 0:
@@ -287,4 +288,4 @@ def _versions():
 
 
 def _memory() -> float:
-    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+    return peak_mb()
