@@ -23,6 +23,17 @@ class StepStats:
     substeps: int
 
 
+def _remedies(mech) -> str:
+    """What to change when cells fold: sharp necks first; where every neck is already rounded,
+    the cells at the necks or the stretch."""
+    rims = getattr(getattr(mech, "ms", None), "rims", ()) or ()
+    if rims and all(r.rho > 0.0 for r in rims):
+        return ("every neck is rounded already: refine the mesh at the necks "
+                "(mesh.neck_refinement, or a smaller mesh.h) or lower lambda_max")
+    return ("round the necks (mesh.neck_fillet), refine the mesh at necks "
+            "(mesh.neck_refinement) or lower lambda_max")
+
+
 def advance(mech, lam_from: float, lam_to: float, history: list[float], *, min_increment: float,
             max_cutbacks: int, deadline: float | None = None) -> StepStats:
     """Drive ``mech`` from the accepted state at ``lam_from`` to ``lam_to`` (collective).
@@ -68,14 +79,11 @@ def advance(mech, lam_from: float, lam_to: float, history: list[float], *, min_i
             where = f"λ = {lam + 2 * dlam:.6g} (last accepted λ = {lam:.6g}, Δλ = {2 * dlam:.3g})"
             if last_reason == "inverted":
                 raise ElementInverted(f"det F ≤ 0 in a converged state at {where}: elements "
-                                      "fold; round the necks (mesh.neck_fillet), refine the mesh "
-                                      "at necks (mesh.neck_refinement) or lower lambda_max",
-                                      lam=lam)
+                                      f"fold; {_remedies(mech)}", lam=lam)
             if last_reason == "extension":
                 raise ElementInverted(f"the mechanics converged but the liquid-metal mesh cannot "
-                                      f"follow its boundary without folding at {where}: round "
-                                      "the necks (mesh.neck_fillet), refine the mesh at necks "
-                                      "(mesh.neck_refinement) or lower lambda_max", lam=lam)
+                                      f"follow its boundary without folding at {where}: "
+                                      f"{_remedies(mech)}", lam=lam)
             if last_reason == "linear_solver":
                 if getattr(mech, "solver_options", {}).get("mechanics") == "iterative":
                     what, hint = ("FGMRES + field-split AMG did not converge",

@@ -97,3 +97,19 @@ def test_too_large_stretch_fails_classified_not_nan():
         assert "λ" in exc.message
     else:
         _quality_ok(r)
+
+
+def test_folding_advice_names_what_is_left_to_change():
+    """A fold with every neck rounded does not advise rounding them; with a sharp neck it does."""
+    from types import SimpleNamespace
+
+    from lmee_hpc.physics.stepping import _remedies
+
+    def mech(*rhos):
+        return SimpleNamespace(ms=SimpleNamespace(rims=[SimpleNamespace(rho=r) for r in rhos]))
+
+    rounded = _remedies(mech(0.15, 0.12))
+    assert "neck_fillet" not in rounded and "mesh.neck_refinement" in rounded
+    assert "rounded already" in rounded
+    assert "mesh.neck_fillet" in _remedies(mech(0.15, 0.0))
+    assert "mesh.neck_fillet" in _remedies(SimpleNamespace())  # no mesh information: both
