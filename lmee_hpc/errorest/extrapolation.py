@@ -112,6 +112,23 @@ def _refuse(reason: str, h, f, code: str = "refused") -> Richardson:
                       values=list(f))
 
 
+def _levels(h, values) -> tuple[np.ndarray, np.ndarray, Richardson | None]:
+    """Mesh sizes and values as arrays, and the refusal of a sequence no estimator can use
+    (non-finite numbers, a mesh size ≤ 0, two levels of the same size), else None."""
+    h_arr = np.asarray(h, dtype=float)
+    f_arr = np.asarray(values, dtype=float)
+    if h_arr.shape != f_arr.shape or h_arr.ndim != 1:
+        raise ValueError("h and values must be 1-D sequences of the same length")
+    if len(h_arr) and not (np.all(np.isfinite(h_arr)) and np.all(np.isfinite(f_arr))):
+        return h_arr, f_arr, _refuse("non-finite mesh size or value", h, values, "non-finite")
+    if np.any(h_arr <= 0):
+        return h_arr, f_arr, _refuse("mesh sizes must be positive", h, values, "bad-mesh-sizes")
+    if len(set(h_arr.tolist())) != len(h_arr):
+        return h_arr, f_arr, _refuse("two levels have the same mesh size", h, values,
+                                     "bad-mesh-sizes")
+    return h_arr, f_arr, None
+
+
 def _solve_order(e21: float, e32: float, r21: float, r32: float) -> float:
     """Observed order for a non-constant ratio (fixed-point iteration of Celik et al. 2008)."""
     q = e32 / e21
@@ -143,17 +160,10 @@ def richardson(h: Sequence[float], values: Sequence[float], formal_order: float 
     Returns:
         A :class:`Richardson`; when ``ok`` is False, ``reason`` says why and there are no numbers.
     """
-    h_arr = np.asarray(h, dtype=float)
-    f_arr = np.asarray(values, dtype=float)
-    if h_arr.shape != f_arr.shape or h_arr.ndim != 1:
-        raise ValueError("h and values must be 1-D sequences of the same length")
+    h_arr, f_arr, refused = _levels(h, values)
+    if refused is not None:
+        return refused
     n = len(h_arr)
-    if n and not (np.all(np.isfinite(h_arr)) and np.all(np.isfinite(f_arr))):
-        return _refuse("non-finite mesh size or value", h, values, "non-finite")
-    if np.any(h_arr <= 0):
-        return _refuse("mesh sizes must be positive", h, values, "bad-mesh-sizes")
-    if len(set(h_arr.tolist())) != n:
-        return _refuse("two levels have the same mesh size", h, values, "bad-mesh-sizes")
     order = np.argsort(h_arr)  # finest first
     hs, fs = h_arr[order], f_arr[order]
     if n < 2 or (n == 2 and formal_order is None):
@@ -237,16 +247,10 @@ def least_squares(h: Sequence[float], values: Sequence[float], formal_order: flo
         ``uncertainty`` the standard error of f∞; refused (``ok`` False) with fewer than four
         levels, non-finite input, no spread, or no order without a ``formal_order``.
     """
-    h_arr = np.asarray(h, dtype=float)
-    f_arr = np.asarray(values, dtype=float)
-    if h_arr.shape != f_arr.shape or h_arr.ndim != 1:
-        raise ValueError("h and values must be 1-D sequences of the same length")
+    h_arr, f_arr, refused = _levels(h, values)
+    if refused is not None:
+        return refused
     n = len(h_arr)
-    if n and not (np.all(np.isfinite(h_arr)) and np.all(np.isfinite(f_arr))):
-        return _refuse("non-finite mesh size or value", h, values, "non-finite")
-    if np.any(h_arr <= 0) or len(set(h_arr.tolist())) != n:
-        return _refuse("mesh sizes must be positive and all different", h, values,
-                       "bad-mesh-sizes")
     if n < 4:
         return _refuse(f"{n} level(s): a least-squares fit of f∞, C and p needs 4",
                        h, values, "too-few-levels")
