@@ -272,7 +272,50 @@ def build_scene(geometry) -> Scene:
             f"{where})" if where != "both faces" else
             "centres: no chain of overlapping droplets joins the droplets cut by x = 0 to those "
             "cut by x = L", parameter="centres")
+    mirror, terminals = mirror_planes(c, r), ()
+    if getattr(geometry, "electrodes", "faces") == "end_droplets":
+        c, length, terminals = _end_droplet_terminals(c, r, layout, geometry.margin)
+        stats = path_stats(c, r, links, length, ends=layout.ends)
+        mirror = tuple(m for m in mirror if all(_mirrors_onto_itself(t, m) for t in terminals))
     box_lo, box_hi = scene_box(c, r, length, geometry.margin)
     return Scene(family=family, centres=c, radii=r, box_lo=box_lo, box_hi=box_hi,
                  cylinder_radius=None, links=links, family_gamma=layout.family_gamma,
-                 path=stats, adjusted=adjusted, mirror=mirror_planes(c, r), g_min=geometry.g_min)
+                 path=stats, adjusted=adjusted, mirror=mirror, g_min=geometry.g_min,
+                 terminals=terminals)
+
+
+def _end_droplet_terminals(c: np.ndarray, r: np.ndarray, layout: Layout, margin: float):
+    """Terminals in the first and last path droplet, for ``electrodes: end_droplets``.
+
+    Each terminal is the half of its droplet behind the plane through the centre normal to
+    n = −(mean unit vector to the droplet's linked neighbours), i.e. the half that faces away
+    from the path, so no neck lies in it (a neck plane is k/2 ≥ 1/8 R from the centre). The
+    droplets are shifted along x so that ``margin`` R of elastomer lies between them and each
+    grip: no droplet reaches an end face.
+
+    Returns:
+        (shifted centres, box length L, (terminal φ = 0, terminal φ = 1)).
+    """
+    first, last = layout.ends
+    c = c.copy()
+    c[:, 0] += margin - float((c[:, 0] - r).min())
+    length = float((c[:, 0] + r).max()) + margin
+    terminals = []
+    for i, fallback in ((first, -1.0), (last, 1.0)):
+        j = [int(b if a == i else a) for a, b in layout.links if i in (a, b)]
+        u = c[j] - c[i]
+        n = -(u / np.linalg.norm(u, axis=1)[:, None]).sum(axis=0)
+        norm = float(np.linalg.norm(n))
+        n = n / norm if norm > 1e-9 else np.array([fallback, 0.0, 0.0])
+        n[np.abs(n) < 1e-13] = 0.0
+        terminals.append((tuple(float(v) for v in c[i]), float(r[i]),
+                          tuple(float(v) for v in n)))
+    return c, length, tuple(terminals)
+
+
+def _mirrors_onto_itself(terminal, plane: str) -> bool:
+    """Whether the mirror plane y = 0 or z = 0 maps a (centre, radius, normal) terminal onto
+    itself (else the potential is not symmetric and the plane cannot be used)."""
+    axis = 1 if plane == "y" else 2
+    centre, _, normal = terminal
+    return abs(centre[axis]) <= MIRROR_TOL and abs(normal[axis]) <= MIRROR_TOL

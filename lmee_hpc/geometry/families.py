@@ -11,8 +11,9 @@ Conventions (ℓ = k·R, angles in degrees from +x, counter-clockwise in the x�
 * **linear**: cᵢ = (iℓ, 0, 0), i = 0…n. γ = ∞.
 * **sawtooth**: cᵢ = (iℓcosθ, (i mod 2)ℓ sinθ, 0), i = 0…n. γ = cot θ.
 * **horseshoe**: a chain of links; half-period h is the link sequence
-  (ℓ₂, θ₂), (ℓ₁, 180° − θ₁), (ℓ₂, 0°), (ℓ₂, −θ₂), with all angles negated on odd h (mirror in y);
-  2·periods half-periods, 8·periods + 1 droplets.
+  A = (ℓ₂, θ₂), B = (ℓ₁, 180° − θ₁), C = (ℓ₂, 0°), D = (ℓ₂, −θ₂) in the order ``link_order``
+  (default ABCD), with all angles negated on odd h (mirror in y) unless ``halves`` is
+  "repeated"; 2·periods half-periods, 8·periods + 1 droplets.
   γ = (−ℓ₁cosθ₁ + 2ℓ₂cosθ₂ + ℓ₂)/(ℓ₁sinθ₁ + ℓ₂sinθ₂): net x advance of a half-period over its
   largest excursion in y.
 * **rectangular**: square wave, per period m links along +y, p along +x, m along −y, p along +x;
@@ -101,11 +102,12 @@ def _sawtooth(g) -> Layout:
 
 
 def _horseshoe(g) -> Layout:
-    half = [(g.k2, g.theta2, "k2"), (g.k1, 180.0 - g.theta1, "k1"), (g.k2, 0.0, "k2"),
-            (g.k2, -g.theta2, "k2")]
+    link = {"A": (g.k2, g.theta2, "k2"), "B": (g.k1, 180.0 - g.theta1, "k1"),
+            "C": (g.k2, 0.0, "k2"), "D": (g.k2, -g.theta2, "k2")}
+    half = [link[name] for name in g.link_order]
     steps = []
     for h in range(2 * g.periods):
-        sign = 1.0 if h % 2 == 0 else -1.0
+        sign = -1.0 if h % 2 == 1 and g.halves == "mirrored" else 1.0
         steps += [(ell, sign * ang if ang != 0.0 else 0.0, p) for ell, ang, p in half]
     c, links, params = _chain(steps)
     return Layout(c, np.ones(len(c)), links, params,

@@ -247,8 +247,8 @@ def backbone_fraction(backbone_nodes: np.ndarray, n: int) -> float:
     return len(backbone_nodes) / n if n else float("nan")
 
 
-def path_stats(centres: np.ndarray, radii: np.ndarray, links: np.ndarray, length: float
-               ) -> PathStats | None:
+def path_stats(centres: np.ndarray, radii: np.ndarray, links: np.ndarray, length: float,
+               ends: tuple[int, int] | None = None) -> PathStats | None:
     """Statistics of the path of least resistance and of the backbone.
 
     * γ_path = Σ|Δx| / Σ|Δ⊥| over the path's links, Δ⊥ = √(Δy² + Δz²) (∞ when Σ|Δ⊥| = 0);
@@ -257,12 +257,30 @@ def path_stats(centres: np.ndarray, radii: np.ndarray, links: np.ndarray, length
       end droplets are centred on the faces, as in every deterministic family);
     * neck radii of the path's links, in R.
 
+    Args:
+        ends: the two droplets that are the electrodes (terminals in the end droplets) instead
+            of the faces; then the path runs between them and τ = Σ|cₖ₊₁ − cₖ| / |x_last − x₀|.
+
     Returns:
-        None when no path joins the faces.
+        None when no path joins the faces (or the two end droplets).
     """
     centres = np.asarray(centres, dtype=float).reshape(-1, 3)
     radii = np.asarray(radii, dtype=float).reshape(-1)
-    nodes = least_resistance_path(centres, radii, links, length)
+    if ends is None:
+        nodes = least_resistance_path(centres, radii, links, length)
+        lo, hi = face_contacts(centres, radii, length)
+    else:
+        g = nx.Graph()
+        g.add_nodes_from(range(len(radii)))
+        lk = np.asarray(links, dtype=np.int64).reshape(-1, 2)
+        d = np.linalg.norm(centres[lk[:, 1]] - centres[lk[:, 0]], axis=1)
+        w = link_resistance(d, radii[lk[:, 0]], radii[lk[:, 1]])
+        g.add_weighted_edges_from(zip(lk[:, 0].tolist(), lk[:, 1].tolist(), w.tolist()))
+        try:
+            nodes = [int(v) for v in nx.dijkstra_path(g, ends[0], ends[1], weight="weight")]
+        except nx.NetworkXNoPath:
+            nodes = None
+        lo, hi = np.array([ends[0]]), np.array([ends[1]])
     if nodes is None:
         return None
     p = centres[nodes]
@@ -270,9 +288,12 @@ def path_stats(centres: np.ndarray, radii: np.ndarray, links: np.ndarray, length
     sx = float(np.abs(step[:, 0]).sum())
     sperp = float(np.hypot(step[:, 1], step[:, 2]).sum())
     gamma = sx / sperp if sperp > 0 else math.inf
-    polyline = float(np.linalg.norm(step, axis=1).sum()) + abs(p[0, 0]) + abs(length - p[-1, 0])
+    if ends is None:
+        polyline = (float(np.linalg.norm(step, axis=1).sum()) + abs(p[0, 0])
+                    + abs(length - p[-1, 0]))
+    else:
+        polyline = float(np.linalg.norm(step, axis=1).sum()) * length / abs(p[-1, 0] - p[0, 0])
     necks = neck_radius(np.linalg.norm(step, axis=1), radii[nodes[:-1]], radii[nodes[1:]])
-    lo, hi = face_contacts(centres, radii, length)
     bb = backbone(len(radii), links, lo, hi)
     return PathStats(nodes=tuple(nodes), gamma_path=gamma, tortuosity=polyline / length,
                      n_necks=len(nodes) - 1,

@@ -417,11 +417,14 @@ def _leaf(scene: SceneSpec, path: tuple[str, ...]) -> Any:
 
 
 def family_params(scene: SceneSpec) -> dict[str, Any]:
-    """The family's own scalar parameters (k, n, θ, …; not R, margin, near-tangent limits)."""
+    """The family's own scalar parameters (k, n, θ, …; not R, margin, near-tangent limits, nor
+    the layout and electrode options at their defaults)."""
     g = scene.geometry
+    omitted = getattr(type(g), "omitted_defaults", {})
     return {name: getattr(g, name) for name in type(g).model_fields
             if name not in _COMMON_GEOMETRY_FIELDS
-            and isinstance(getattr(g, name), (int, float, str, bool))}
+            and isinstance(getattr(g, name), (int, float, str, bool))
+            and not (name in omitted and getattr(g, name) == omitted[name])}
 
 
 def _format_loc(loc: tuple) -> str:

@@ -14,7 +14,7 @@ field's path in the message.
 from __future__ import annotations
 
 import math
-from typing import Annotated, Literal, Union
+from typing import Annotated, ClassVar, Literal, Union
 
 from pydantic import BaseModel, ConfigDict, Field, field_validator, model_serializer, \
     model_validator
@@ -60,7 +60,34 @@ class CylinderGeometry(_Geometry):
     length: float = Field(6.0, gt=0, le=1000, description="box length L/R")
 
 
-class LinearGeometry(_Geometry):
+class _PathGeometry(_Geometry):
+    """A family whose droplet path runs from a first to a last droplet (every deterministic
+    family but the cylinder and custom scenes): the electrodes can be the end faces or those two
+    droplets."""
+
+    electrodes: Literal["faces", "end_droplets"] = Field(
+        "faces", description="'faces': the end faces x = 0 and x = L are the electrodes, and "
+                             "every droplet they cut is at the electrode's potential. "
+                             "'end_droplets': terminals touch only the first and the last "
+                             "droplet of the path (the half of each that faces away from its "
+                             "neighbours); the box is lengthened by `margin` beyond the "
+                             "droplets, so no droplet reaches a grip")
+
+    #: Options left out of the canonical JSON at these defaults, so that the id of every run
+    #: that does not use them is what it was before they existed.
+    omitted_defaults: ClassVar[dict] = {"electrodes": "faces"}
+
+    @model_serializer(mode="wrap")
+    def _omit_defaults(self, handler):
+        d = handler(self)
+        if isinstance(d, dict):
+            for key, default in self.omitted_defaults.items():
+                if d.get(key) == default:
+                    d.pop(key)
+        return d
+
+
+class LinearGeometry(_PathGeometry):
     """Straight chain: centres (i·ℓ, 0, 0), i = 0…n; the end droplets are cut by the end faces."""
 
     family: Literal["linear"] = "linear"
@@ -70,7 +97,7 @@ class LinearGeometry(_Geometry):
     _k = field_validator("k")(classmethod(lambda cls, v: _touching(v)))
 
 
-class SawtoothGeometry(_Geometry):
+class SawtoothGeometry(_PathGeometry):
     """Zig-zag: centres (i·ℓcosθ, (i mod 2)·ℓ sinθ, 0), i = 0…n. Family γ = cot θ."""
 
     family: Literal["sawtooth"] = "sawtooth"
@@ -81,7 +108,7 @@ class SawtoothGeometry(_Geometry):
     _k = field_validator("k")(classmethod(lambda cls, v: _touching(v)))
 
 
-class HorseshoeGeometry(_Geometry):
+class HorseshoeGeometry(_PathGeometry):
     """Meander of half-periods (ℓ₂, θ₂), (ℓ₁, 180° − θ₁), (ℓ₂, 0°), (ℓ₂, −θ₂), alternate halves
     mirrored in y. Family γ = (−ℓ₁cosθ₁ + 2ℓ₂cosθ₂ + ℓ₂)/(ℓ₁sinθ₁ + ℓ₂sinθ₂)."""
 
@@ -91,12 +118,32 @@ class HorseshoeGeometry(_Geometry):
     theta1: AngleDeg = Field(90.0, ge=0, le=180)
     theta2: AngleDeg = Field(80.0, ge=0, lt=90)
     periods: int = Field(1, ge=1, le=1000, description="number of full periods (two half-periods)")
+    link_order: str = Field(
+        "ABCD", description="order of the four links within a half-period: a permutation of "
+                            "A = (ℓ₂, θ₂), B = (ℓ₁, 180° − θ₁), C = (ℓ₂, 0°), D = (ℓ₂, −θ₂); "
+                            "every order has the same family γ")
+    halves: Literal["mirrored", "repeated"] = Field(
+        "mirrored", description="'mirrored': every second half-period is the mirror image of "
+                                "the first in y, so the path meanders about a line; "
+                                "'repeated': every half-period is the same, so the path climbs "
+                                "by ℓ₁sinθ₁ per half-period (a staircase)")
+
+    @field_validator("link_order")
+    @classmethod
+    def _permutation(cls, v):
+        if sorted(v) != list("ABCD"):
+            raise ValueError(f"link_order = {v!r}: must be a permutation of the letters A, B, "
+                             "C, D (each link of the half-period once)")
+        return v
+
+    omitted_defaults: ClassVar[dict] = {**_PathGeometry.omitted_defaults,
+                                        "link_order": "ABCD", "halves": "mirrored"}
 
     _k1 = field_validator("k1")(classmethod(lambda cls, v: _touching(v, "k1")))
     _k2 = field_validator("k2")(classmethod(lambda cls, v: _touching(v, "k2")))
 
 
-class RectangularGeometry(_Geometry):
+class RectangularGeometry(_PathGeometry):
     """Square wave: m links along +y, p along +x, m along −y, p along +x, per period. γ = p/m."""
 
     family: Literal["rectangular"] = "rectangular"
@@ -108,7 +155,7 @@ class RectangularGeometry(_Geometry):
     _k = field_validator("k")(classmethod(lambda cls, v: _touching(v)))
 
 
-class _Branched(_Geometry):
+class _Branched(_PathGeometry):
     k: Spacing = 1.7
     theta: AngleDeg = Field(45.0, gt=0, lt=90)
     n: int = Field(2, ge=1, le=10000, description="number of junction-to-junction cells")
@@ -444,11 +491,16 @@ class SceneSpec(Strict):
                              "fem)")
         if self.solver.link_law != "affine" and not net:
             raise ValueError("solver.link_law: only used by solver.model: network")
-        terminals = self.geometry.family in ("pair", "contact")  # electrodes inside droplets
+        terminals = (self.geometry.family in ("pair", "contact")  # electrodes inside droplets
+                     or getattr(self.geometry, "electrodes", "faces") == "end_droplets")
+        if net and getattr(self.geometry, "electrodes", "faces") != "faces":
+            raise ValueError("geometry.electrodes: the network model's electrodes are the end "
+                             "faces; terminals in the end droplets need solver.model: fem")
         if self.outputs.resistance_bounds and (net or terminals):
             raise ValueError("outputs.resistance_bounds: the dual bound needs the end faces as "
-                             "electrodes and a mesh; the network model and the pair and contact "
-                             "families (terminals inside droplets) have no such bound")
+                             "electrodes and a mesh; the network model, the pair and contact "
+                             "families and electrodes: end_droplets (terminals inside "
+                             "droplets) have no such bound")
         return self
 
     @model_validator(mode="after")
