@@ -186,7 +186,12 @@ class Mechanics:
             Je = ufl.det(Fe)
             kappa = self.EXT_BULK
             psi = 0.5 * (ufl.tr(Fe.T * Fe) - 3.0) - ufl.ln(Je) + 0.5 * kappa * ufl.ln(Je) ** 2
-            r_ext = ufl.derivative(psi * dx_lm, self.w, test)
+            # The barrier acts where J is checked (min_det_f): on the forms' points and on
+            # the degree-6 points; on the first alone, the P2 map could fold between them.
+            dx6 = ufl.Measure("dx", domain=mesh, subdomain_data=ms.cell_tags,
+                              metadata={"quadrature_degree": 6})
+            dx_lm6 = sum((dx6(t) for t in ms.lm_clusters[1:]), dx6(ms.lm_clusters[0]))
+            r_ext = ufl.derivative(0.5 * psi * (dx_lm + dx_lm6), self.w, test)
             self._ext_res = fem.form(r_ext)
             self._ext_jac = fem.form(ufl.derivative(r_ext, self.w, ufl.TrialFunction(self.W)))
         self.capillarity = None  # the interface tension's forms and reference pre-load
