@@ -108,6 +108,15 @@ def run_scene(spec: SceneSpec, comm: MPI.Comm = MPI.COMM_WORLD, progress=None) -
     return result
 
 
+def _ticker(progress, comm, done: int, total: int, lam: float):
+    """A check for the inner loops (load-step attempts, the capillary reference): it reports the
+    progress made so far again, so that a worker whose run was cancelled or whose lease was lost
+    stops it there (its progress callback raises) instead of at the next reported step."""
+    if progress is None or comm.rank != 0:
+        return None
+    return lambda: progress(done, total, lam)
+
+
 def solve_scene(spec: SceneSpec, scene, comm: MPI.Comm = MPI.COMM_WORLD, progress=None,
                 timings: dict | None = None, t_start: float | None = None) -> RunResult:
     """Mesh and solve a ready :class:`~lmee_hpc.geometry.scene.Scene` (collective)."""
@@ -147,7 +156,7 @@ def solve_scene(spec: SceneSpec, scene, comm: MPI.Comm = MPI.COMM_WORLD, progres
     if mech is not None and mech.capillarity is not None:
         from .physics.capillarity import settle
         try:
-            reference = settle(mech)
+            reference = settle(mech, check=_ticker(progress, comm, 0, ld.steps, 1.0))
         except LmeeError as exc:
             mech.destroy()
             if mat.capillary_reference == "preloaded":
@@ -194,7 +203,8 @@ def solve_scene(spec: SceneSpec, scene, comm: MPI.Comm = MPI.COMM_WORLD, progres
             krylov_before = mech.krylov_iterations
             try:
                 st = advance(mech, history[-1], lam, history, min_increment=ld.min_increment,
-                             max_cutbacks=ld.max_cutbacks, deadline=deadline)
+                             max_cutbacks=ld.max_cutbacks, deadline=deadline,
+                             check=_ticker(progress, comm, i, len(lams), history[-1]))
             except (NewtonDiverged, ElementInverted) as exc:
                 # the stepper left the last accepted state: say whether it was still stable
                 modes = mech.negative_modes() if "lam" in exc.context else None

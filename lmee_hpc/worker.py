@@ -391,11 +391,15 @@ def _one_run(store, pipeline, claim, group, groot, display, live, summary) -> No
         display.start(claim)
 
     def progress(step: int, n_steps: int, lam: float) -> None:
-        live.progress = (int(step), int(n_steps), float(lam))
-        try:
-            display.step(claim, step, n_steps, lam)
-        except Exception as exc:  # a display problem must never cost a run
-            log.debug("progress display failed: %s", exc)
+        # Called after every reported step, and again with the same values from the inner
+        # loops (load-step attempts, the capillary reference) only to check for cancellation.
+        now = (int(step), int(n_steps), float(lam))
+        if now != live.progress:
+            live.progress = now
+            try:
+                display.step(claim, step, n_steps, lam)
+            except Exception as exc:  # a display problem must never cost a run
+                log.debug("progress display failed: %s", exc)
         # Aborting is only safe when the group is this rank alone; larger groups finish the run
         # and the store discards the result.
         if live.lost.is_set() and group.size == 1:

@@ -365,7 +365,7 @@ SETTLE_START = 0.1
 SETTLE_GROWTH, SETTLE_MIN_GROWTH, SETTLE_MIN_START = 4.0, 1.1, 1e-3
 
 
-def settle(mech) -> dict:
+def settle(mech, check=None) -> dict:
     """Solve the λ = 1 equilibrium under surface tension and accept it as the reference
     (collective). Returns the Newton iterations, the LM pressures (/μ) and the reference's
     reaction (μR², reduced model): the discretisation residue the measured stress is zeroed by.
@@ -376,6 +376,9 @@ def settle(mech) -> dict:
     applied by continuation: γ̂ ≤ :data:`SETTLE_START` first, then ×:data:`SETTLE_GROWTH` per
     converged step (the relaxed shape hardly depends on γ̂ once capillarity dominates), the
     growth cut to its square root after a failure.
+
+    ``check``, if given, is called before every continuation step (see
+    :func:`lmee_hpc.physics.stepping.advance`).
 
     Raises:
         NewtonDiverged, LinearSolverFailed, ElementInverted: classified, at λ = 1.
@@ -389,6 +392,8 @@ def settle(mech) -> dict:
     iterations = 0
     try:
         while True:
+            if check is not None:
+                check()
             mech.restore()  # the last accepted (relaxed) state
             mech.set_lm_pressures([fraction * P0 for P0 in cap.cap.pressures])
             cap.scale(fraction)

@@ -35,10 +35,13 @@ def _remedies(mech) -> str:
 
 
 def advance(mech, lam_from: float, lam_to: float, history: list[float], *, min_increment: float,
-            max_cutbacks: int, deadline: float | None = None) -> StepStats:
+            max_cutbacks: int, deadline: float | None = None, check=None) -> StepStats:
     """Drive ``mech`` from the accepted state at ``lam_from`` to ``lam_to`` (collective).
 
     ``history`` holds the accepted λ values so far (for the predictor) and is extended in place.
+    ``check``, if given, is called before every attempt (a worker raises from it when its run
+    was cancelled or its lease lost, so a step with many cut-backs does not keep a dead run
+    going).
     """
     lam = lam_from
     dlam = lam_to - lam_from
@@ -49,6 +52,8 @@ def advance(mech, lam_from: float, lam_to: float, history: list[float], *, min_i
     while abs(lam_to - lam) > 1e-14 * max(1.0, abs(lam_to)):
         if deadline is not None and time.monotonic() > deadline:
             raise RunTimeout(f"wall-time budget exhausted at λ = {lam:.6g}", lam=lam)
+        if check is not None:
+            check()
         if abs(dlam) > abs(lam_to - lam):
             dlam = lam_to - lam
         target = lam + dlam

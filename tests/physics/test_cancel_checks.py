@@ -1,0 +1,78 @@
+"""A cancelled run stops inside a load step, not only between reported steps.
+
+The worker raises ``Cancelled`` from its progress callback once the run's lease is lost or the
+run is cancelled; the inner loops (the attempts of one load step, the continuation of the
+capillary reference) call a ``check`` before every attempt, so a step with many cut-backs or a
+slow reference state does not keep a dead run going for minutes.
+"""
+
+from __future__ import annotations
+
+import types
+
+import pytest
+
+from lmee_hpc.errors import Cancelled, NewtonDiverged
+from lmee_hpc.physics import capillarity
+from lmee_hpc.physics.stepping import advance
+
+
+class _Stalling:
+    """A mechanics stand-in whose Newton never converges (every attempt is cut back)."""
+
+    def __init__(self):
+        self.attempts = 0
+        self.capillarity = types.SimpleNamespace(cap=types.SimpleNamespace(tension=1.0,
+                                                                           pressures=[2.0]),
+                                                 scale=lambda f: None)
+        self.timings = {}
+
+    def initial_guess(self, *a):
+        pass
+
+    def set_stretch(self, lam):
+        pass
+
+    def set_lm_pressures(self, p):
+        pass
+
+    def newton(self):
+        self.attempts += 1
+        return types.SimpleNamespace(converged=False, iterations=3, reason="stalled",
+                                     residual=1.0)
+
+    def restore(self):
+        pass
+
+
+def _cancel_after(n):
+    calls = []
+
+    def check():
+        calls.append(1)
+        if len(calls) > n:
+            raise Cancelled("lease lost or run cancelled")
+    return check, calls
+
+
+def test_the_stepper_checks_before_every_attempt():
+    mech = _Stalling()
+    check, calls = _cancel_after(3)
+    with pytest.raises(Cancelled):
+        advance(mech, 1.0, 1.1, [1.0], min_increment=1e-9, max_cutbacks=40, check=check)
+    assert mech.attempts == 3 and len(calls) == 4  # stopped at the 4th attempt, not at 40
+
+
+def test_without_a_check_the_stepper_runs_to_its_cutback_limit():
+    mech = _Stalling()
+    with pytest.raises(NewtonDiverged):
+        advance(mech, 1.0, 1.1, [1.0], min_increment=1e-9, max_cutbacks=5)
+    assert mech.attempts == 6
+
+
+def test_the_capillary_reference_checks_before_every_continuation_step():
+    mech = _Stalling()
+    check, calls = _cancel_after(2)
+    with pytest.raises(Cancelled):
+        capillarity.settle(mech, check=check)
+    assert mech.attempts == 2 and len(calls) == 3
