@@ -397,7 +397,8 @@ def _one_run(store, pipeline, claim, group, groot, display, live, summary) -> No
         if now != live.progress:
             live.progress = now
             try:
-                display.step(claim, step, n_steps, lam)
+                if step > 0:  # step 0: a check before the first step, nothing to show yet
+                    display.step(claim, step, n_steps, lam)
             except Exception as exc:  # a display problem must never cost a run
                 log.debug("progress display failed: %s", exc)
         # Aborting is only safe when the group is this rank alone; larger groups finish the run

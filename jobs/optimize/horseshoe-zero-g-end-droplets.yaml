@@ -1,8 +1,9 @@
 # The horseshoe with the smallest |G| between terminals in its end droplets
 # (geometry.electrodes: end_droplets) instead of end faces that cut two or three droplets each
 # and short the links between them: a one-period sample of the seed paper's γ = 0.68 layout has
-# G = 0.02 there against 0.48 between end faces (docs/paper.md). Same free parameters, screen
-# and confirmation as horseshoe-zero-g.yaml, but candidates whose droplets the near-tangent rule
+# G = 0.02 there against 0.48 between end faces (docs/paper.md). Same free parameters and
+# confirmation as horseshoe-zero-g.yaml, 30 screening runs in batches of 2 (start two workers, or
+# one besides the optimiser's own), but candidates whose droplets the near-tangent rule
 # moves are allowed: the paper's γ = 0.68 case is one of them (two pairs per half-period).
 #   lmee optimize jobs/optimize/horseshoe-zero-g-end-droplets.yaml --db sqlite:///opt.db
 name: opt-horseshoe-zero-g-end-droplets
@@ -23,7 +24,7 @@ objective: {kind: min_abs_gauge_factor, tolerance: 0.05}
 constraints: {adjusted_pairs: allow}
 screen:
   overrides: {mesh: {h: 0.4}, outputs: {error_estimate: none}}
-  evaluations: 10
+  evaluations: 30
   confirm: 1
 budget: {evaluations: 1, wall_time_s: 9000}
-optimizer: {seed: 0, batch: 1}
+optimizer: {seed: 0, batch: 2}
