@@ -105,11 +105,14 @@ def advance(mech, lam_from: float, lam_to: float, history: list[float], *, min_i
                 else:
                     what, hint = "MUMPS factorisation/solve failed", ""
                 raise LinearSolverFailed(f"{what} at {where}{hint}", lam=lam)
+            rims = getattr(getattr(mech, "ms", None), "rims", ()) or ()
+            rounded = bool(rims) and all(r.rho > 0.0 for r in rims)
             raise NewtonDiverged(f"Newton did not converge at {where} after {cut} cut-backs "
                                  f"(last: {last_reason}, residual {out.residual:.3g}); the "
                                  "state is near a limit point or the neck creases are too "
-                                 "coarse for this stretch: try rounded necks (mesh.neck_fillet), "
-                                 "a finer neck mesh (mesh.neck_refinement), a lower lambda_max, "
+                                 "coarse for this stretch: try "
+                                 + ("" if rounded else "rounded necks (mesh.neck_fillet), ")
+                                 + "a finer neck mesh (mesh.neck_refinement), a lower lambda_max, "
                                  "or for soft_solid a larger lm_ratio", lam=lam,
                                  reason=last_reason)
     return StepStats(lam=lam, newton_iterations=its, cutbacks=cut, substeps=sub)

@@ -1,4 +1,5 @@
-"""A cancelled run stops inside a load step, not only between reported steps.
+"""The load stepper's inner loop: a cancelled run stops inside a load step, not only between
+reported steps; a stalled step advises only what the scene does not have already.
 
 The worker raises ``Cancelled`` from its progress callback once the run's lease is lost or the
 run is cancelled; the inner loops (the attempts of one load step, the continuation of the
@@ -76,3 +77,14 @@ def test_the_capillary_reference_checks_before_every_continuation_step():
     with pytest.raises(Cancelled):
         capillarity.settle(mech, check=check)
     assert mech.attempts == 2 and len(calls) == 3
+
+
+@pytest.mark.parametrize("rho,advised", [(0.15, False), (0.0, True)])
+def test_a_stalled_step_advises_rounded_necks_only_where_a_neck_is_sharp(rho, advised):
+    mech = _Stalling()
+    mech.ms = types.SimpleNamespace(rims=(types.SimpleNamespace(rho=0.15),
+                                          types.SimpleNamespace(rho=rho)))
+    with pytest.raises(NewtonDiverged) as err:
+        advance(mech, 1.0, 1.1, [1.0], min_increment=1e-9, max_cutbacks=2)
+    assert ("mesh.neck_fillet" in err.value.message) is advised
+    assert "mesh.neck_refinement" in err.value.message
