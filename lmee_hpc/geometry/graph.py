@@ -124,16 +124,23 @@ def _face_resistance(h: np.ndarray, r: np.ndarray) -> np.ndarray:
         return np.abs(h) / (math.pi * r * r) + np.where(af > 0, (1.0 - af / r) / (4.0 * af), np.inf)
 
 
-def _electrode_graph(centres, radii, links, length):
-    """Weighted overlap graph plus virtual source (index n) and sink (index n + 1)."""
-    n = len(radii)
+def _weighted_graph(centres, radii, links, extra_nodes: int = 0):
+    """Overlap graph weighted by :func:`link_resistance`, with ``extra_nodes`` unlinked nodes
+    after the droplets."""
     links = np.asarray(links, dtype=np.int64).reshape(-1, 2)
     d = np.linalg.norm(centres[links[:, 1]] - centres[links[:, 0]], axis=1)
     w = link_resistance(d, radii[links[:, 0]], radii[links[:, 1]])
-    lo, hi = face_contacts(centres, radii, length)
     g = nx.Graph()
-    g.add_nodes_from(range(n + 2))
+    g.add_nodes_from(range(len(radii) + extra_nodes))
     g.add_weighted_edges_from(zip(links[:, 0].tolist(), links[:, 1].tolist(), w.tolist()))
+    return g
+
+
+def _electrode_graph(centres, radii, links, length):
+    """Weighted overlap graph plus virtual source (index n) and sink (index n + 1)."""
+    n = len(radii)
+    lo, hi = face_contacts(centres, radii, length)
+    g = _weighted_graph(centres, radii, links, extra_nodes=2)
     src, snk = n, n + 1
     idx_lo, idx_hi = np.flatnonzero(lo), np.flatnonzero(hi)
     w_lo = _face_resistance(centres[idx_lo, 0], radii[idx_lo])
@@ -270,12 +277,7 @@ def path_stats(centres: np.ndarray, radii: np.ndarray, links: np.ndarray, length
         nodes = least_resistance_path(centres, radii, links, length)
         lo, hi = face_contacts(centres, radii, length)
     else:
-        g = nx.Graph()
-        g.add_nodes_from(range(len(radii)))
-        lk = np.asarray(links, dtype=np.int64).reshape(-1, 2)
-        d = np.linalg.norm(centres[lk[:, 1]] - centres[lk[:, 0]], axis=1)
-        w = link_resistance(d, radii[lk[:, 0]], radii[lk[:, 1]])
-        g.add_weighted_edges_from(zip(lk[:, 0].tolist(), lk[:, 1].tolist(), w.tolist()))
+        g = _weighted_graph(centres, radii, links)
         try:
             nodes = [int(v) for v in nx.dijkstra_path(g, ends[0], ends[1], weight="weight")]
         except nx.NetworkXNoPath:

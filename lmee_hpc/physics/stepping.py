@@ -23,11 +23,16 @@ class StepStats:
     substeps: int
 
 
+def _all_rounded(mech) -> bool:
+    """Whether the meshed scene has necks and every one of them is rounded."""
+    rims = getattr(getattr(mech, "ms", None), "rims", ()) or ()
+    return bool(rims) and all(r.rho > 0.0 for r in rims)
+
+
 def _remedies(mech) -> str:
     """What to change when cells fold: sharp necks first; where every neck is already rounded,
     the cells at the necks or the stretch."""
-    rims = getattr(getattr(mech, "ms", None), "rims", ()) or ()
-    if rims and all(r.rho > 0.0 for r in rims):
+    if _all_rounded(mech):
         return ("every neck is rounded already: refine the mesh at the necks "
                 "(mesh.neck_refinement, or a smaller mesh.h) or lower lambda_max")
     return ("round the necks (mesh.neck_fillet), refine the mesh at necks "
@@ -105,13 +110,12 @@ def advance(mech, lam_from: float, lam_to: float, history: list[float], *, min_i
                 else:
                     what, hint = "MUMPS factorisation/solve failed", ""
                 raise LinearSolverFailed(f"{what} at {where}{hint}", lam=lam)
-            rims = getattr(getattr(mech, "ms", None), "rims", ()) or ()
-            rounded = bool(rims) and all(r.rho > 0.0 for r in rims)
             raise NewtonDiverged(f"Newton did not converge at {where} after {cut} cut-backs "
                                  f"(last: {last_reason}, residual {out.residual:.3g}); the "
                                  "state is near a limit point or the neck creases are too "
                                  "coarse for this stretch: try "
-                                 + ("" if rounded else "rounded necks (mesh.neck_fillet), ")
+                                 + ("" if _all_rounded(mech) else
+                                    "rounded necks (mesh.neck_fillet), ")
                                  + "a finer neck mesh (mesh.neck_refinement), a lower lambda_max, "
                                  "or for soft_solid a larger lm_ratio", lam=lam,
                                  reason=last_reason)
