@@ -3,7 +3,8 @@
 Each round reads the optimisation from the database (:func:`lmee_hpc.optimize.history.load`)
 and rebuilds the optimiser from it:
 
-1. **Start design.** The first ``optimizer.initial`` candidates (default 2d + 1 for d free
+1. **Start design.** The user's ``optimizer.start_points`` (known designs) come first; then
+   the first ``optimizer.initial`` candidates (default 2d + 1 for d free
    parameters) are the first points of a scrambled Sobol sequence (``scipy.stats.qmc``, seeded
    with ``optimizer.seed``) over the bounds. A start point already among the candidates is
    not proposed again, so a restart continues the design where it stopped.
@@ -150,14 +151,15 @@ def _key(values: dict[str, float]) -> tuple:
 
 
 def start_design(spec: OptimizeSpec) -> list[dict[str, float]]:
-    """The scrambled Sobol start points, rounded as they are queued."""
+    """The given start points, then the scrambled Sobol points, rounded as they are queued."""
     from scipy.stats import qmc
 
     keys = list(spec.free)
     sob = qmc.Sobol(d=len(keys), scramble=True, seed=spec.optimizer.seed)
     n = spec.n_initial()
     u = sob.random(2 ** math.ceil(math.log2(max(n, 2))))[:n]  # balanced: a power of 2, cut
-    out = []
+    out = [{k: cand.round_value(spec, k, p[k]) for k in keys}
+           for p in spec.optimizer.start_points]
     for row in u:
         vals = {}
         for k, x in zip(keys, row):

@@ -12,7 +12,8 @@ are not free) plus:
 * ``constraints``: which candidate geometries count as valid (checked by the geometry code
   before anything is queued);
 * ``budget``: evaluations (runs) and wall time;
-* ``optimizer``: the sampler's seed, the size of the space-filling start, the batch size;
+* ``optimizer``: the sampler's seed, given start points (known designs), the size of the
+  space-filling start, the batch size;
 * ``screen`` (optional): a cheaper model (scene overrides) that screens candidates first; the
   best screened points start the optimisation on the spec's own scene.
 
@@ -115,6 +116,10 @@ class OptimizerOptions(Strict):
     seed: int = Field(0, ge=0, le=2**31 - 1, description="seed of the start design and sampler")
     initial: int | None = Field(None, ge=1, le=1000, description="space-filling start "
                                 "candidates (default 2·d + 1, d free parameters)")
+    start_points: list[dict[str, float]] = Field(
+        [], max_length=1000, description="candidates run before the space-filling start, each "
+        "a value for every free parameter (known designs, e.g. a published case); with a "
+        "screen they are screened first")
     batch: int = Field(1, ge=1, le=1000, description="candidates proposed at once, so that as "
                                                      "many workers are busy (CLI --batch)")
     significant_digits: int = Field(6, ge=2, le=15, description="candidate values are rounded "
@@ -185,6 +190,19 @@ class OptimizeSpec(Strict):
                                  f"can be free)")
             if kind is int and not (bounds.low.is_integer() and bounds.high.is_integer()):
                 raise ValueError(f"free.{key}: an integer field takes integer bounds")
+        for i, point in enumerate(self.optimizer.start_points):
+            where = f"optimizer.start_points[{i}]"
+            missing = [k for k in self.free if k not in point]
+            extra = [k for k in point if k not in self.free]
+            if missing or extra:
+                raise ValueError(f"{where}: give a value for each free parameter and nothing "
+                                 f"else (missing: {', '.join(missing) or '-'}; not free: "
+                                 f"{', '.join(extra) or '-'})")
+            for k, v in point.items():
+                b = self.free[k]
+                if not (math.isfinite(v) and b.low <= v <= b.high):
+                    raise ValueError(f"{where}.{k} = {v}: outside the bounds "
+                                     f"[{b.low:g}, {b.high:g}] of free.{k}")
         if ("mesh", "h") in seen:
             raise ValueError("free.mesh.h: the mesh is not a design parameter (it sets the "
                              "accuracy of every candidate)")
@@ -247,6 +265,8 @@ class OptimizeSpec(Strict):
         for k in ("description", "budget"):
             doc.pop(k, None)
         doc["optimizer"].pop("batch", None)
+        if not doc["optimizer"].get("start_points"):  # the id it had before the option
+            doc["optimizer"].pop("start_points", None)
         if doc.get("screen") is None:  # no screening stage: the id it had before the option
             doc.pop("screen", None)
         return hashlib.sha256((f"lmee-optimize:v{RESULT_FORMAT_VERSION}:" + canonical_json(doc))

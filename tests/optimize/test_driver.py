@@ -97,6 +97,21 @@ def test_start_design_spans_the_bounds_and_rounds():
     assert all(len(f"{p['theta']:.10g}".replace(".", "").lstrip("0")) <= 6 for p in pts)
 
 
+def test_given_start_points_come_first_and_once(store):
+    # A known design is proposed before the Sobol points, rounded like any candidate, and a
+    # second round does not propose it again. (Not the stand-in's optimum θ = 47°, k = 1.6,
+    # which would end the optimisation at once.)
+    sp = spec(optimizer={"initial": 2, "start_points": [{"theta": 30.0000001, "k": 1.5}]},
+              budget={"evaluations": 3})
+    pts = start_design(sp)
+    assert pts[0] == {"theta": 30.0, "k": 1.5} and len(pts) == 3
+    assert pts[1:] == start_design(spec(optimizer={"initial": 2}))
+    out = optimize(store, sp, work=worker(store))
+    assert [c.values for c in out.history.candidates] == pts
+    assert spec(optimizer={"start_points": []}).optimization_id() == spec().optimization_id()
+    assert sp.optimization_id() != spec(optimizer={"initial": 2}).optimization_id()
+
+
 def test_infeasible_candidates_are_refused_not_queued(store):
     # Horseshoe θ1 < ~45° with θ2 = 30°: the path runs behind an end face (GEOMETRY_INVALID);
     # the geometry check refuses those before anything is queued.

@@ -42,6 +42,12 @@ def test_minimal_spec_and_defaults():
     ({"objective": {"kind": "g", "target": 1.0}}, "objective"),
     ({"budget": {"evaluations": 0}}, "budget.evaluations"),
     ({"extra": 1}, "extra"),
+    ({"optimizer": {"start_points": [{"theta": 80}]}},
+     "optimizer.start_points[0].theta = 80.0: outside the bounds [20, 70]"),
+    ({"optimizer": {"start_points": [{"theta": 30, "k": 1.7}]}},
+     "optimizer.start_points[0]: give a value for each free parameter and nothing else "
+     "(missing: -; not free: k)"),
+    ({"optimizer": {"start_points": [{}]}}, "(missing: theta; not free: -)"),
 ])
 def test_bad_specs_name_the_field(over, field):
     with pytest.raises(SpecInvalid) as e:
