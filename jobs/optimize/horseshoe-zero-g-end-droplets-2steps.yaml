@@ -2,9 +2,9 @@
 # (two load steps to λ = 1.1, G from the quadratic through the three points) instead of the
 # one-step secant of horseshoe-zero-g-end-droplets.yaml: the near-zero-G horseshoes have curved
 # resistance curves (they first fall, then rise), so their secant over λ = 1 → 1.1 lies well
-# above their slope at λ = 1. The start design begins with two known designs: the seed paper's
-# γ = 0.68 case and the best point of the one-step study (docs/optimize.md); then Sobol and TPE.
-# Twice the cost per candidate of the one-step study.
+# above their slope at λ = 1. A search from the Sobol start alone (no known design given: see
+# horseshoe-zero-g-end-droplets-2steps-seeded.yaml for the one that starts from the paper's
+# case). Twice the cost per candidate of the one-step study.
 #   lmee optimize jobs/optimize/horseshoe-zero-g-end-droplets-2steps.yaml --db sqlite:///opt.db
 name: opt-horseshoe-zero-g-end-droplets-2steps
 description: >
@@ -27,9 +27,4 @@ screen:
   evaluations: 30
   confirm: 1
 budget: {evaluations: 1, wall_time_s: 9000}
-optimizer:
-  seed: 0
-  batch: 2
-  start_points:
-    - {k1: 1.7, k2: 1.7, theta1: 90, theta2: 80}
-    - {k1: 1.659, k2: 1.667, theta1: 88.2, theta2: 74.3}
+optimizer: {seed: 0, batch: 2}

@@ -204,13 +204,15 @@ def load(store: Store, spec: OptimizeSpec, job_id: str | None = None) -> History
 def score(spec: OptimizeSpec, c: Candidate, r: Any, dr_at_lam: float | None) -> None:
     """Fill a DONE candidate's quantity, error and objective from its result row."""
     obj = spec.objective
-    detail = ((r.record or {}).get("error_detail") or {}) if isinstance(r.record, dict) else {}
+    rec = r.record if isinstance(r.record, dict) else {}
+    detail = rec.get("error_detail") or {}
+    estimates = rec.get("errors") or {}
     if isinstance(obj, DRTarget):
         q = dr_at_lam
-        err, note = error_of("dR", obj.lam, r, detail)
+        err, note = error_of("dR", obj.lam, r, detail, estimates)
     else:
         q = r.gauge_factor
-        err, note = error_of("gauge_factor", None, r, detail)
+        err, note = error_of("gauge_factor", None, r, detail, estimates)
     if q is None or not math.isfinite(q):
         c.error_note = "no value (e.g. no conducting path)"
         return
@@ -218,15 +220,27 @@ def score(spec: OptimizeSpec, c: Candidate, r: Any, dr_at_lam: float | None) -> 
     c.objective = abs(c.quantity - obj.target)
 
 
-def error_of(what: str, lam: float | None, r: Any, detail: dict) -> tuple[float | None, str]:
+def error_of(what: str, lam: float | None, r: Any, detail: dict,
+             estimates: dict | None = None) -> tuple[float | None, str]:
     """The error estimate of a candidate's quantity, and where it came from.
 
-    * The run's own estimate of that quantity (``error_detail.quantity`` names it): used as is.
+    * The run's own estimate of that quantity: the record's per-quantity estimate
+      (``errors.gauge_factor``, ``errors.dR_at_lambda_max``; ``estimates`` here), or the
+      headline one when ``error_detail.quantity`` names it: used as is. (A two-level estimate
+      of a run with several load steps estimates its fitted G this way: the slope is fitted
+      on both meshes.)
     * G from a single load step is the secant ΔΩ/Ω0(λ₁)/(λ₁ − 1); an estimate of ΔΩ/Ω0 at
       λ_max = λ₁ then gives G's as e/(λ₁ − 1), exactly (G is linear in that value).
     * Anything else: no estimate (None), with the reason; callers treat such a candidate as
       distinguishable only by its value and say so.
     """
+    own = (estimates or {}).get("gauge_factor" if what == "gauge_factor" else
+                                "dR_at_lambda_max")
+    at_lam = what == "gauge_factor" or (r.lambda_max is not None and lam is not None
+                                        and abs(r.lambda_max - lam) <= 1e-9 * lam)
+    if isinstance(own, dict) and at_lam and isinstance(own.get("error"), (int, float)) \
+            and math.isfinite(own["error"]):
+        return float(own["error"]), own.get("method") or "estimate"
     e, method = r.error_estimate, r.error_method
     q = detail.get("quantity")
     if e is None or not math.isfinite(e):

@@ -36,6 +36,21 @@ def test_no_error_of_G_from_a_fitted_slope():
     assert e is None and "no estimate of G" in note
 
 
+def test_error_of_a_fitted_G_from_the_runs_own_estimate_of_G():
+    # Two steps: G is the slope of the quadratic fit, fitted on both meshes of the two-level
+    # estimate, whose G estimate the record carries (errors.gauge_factor).
+    r = row(3.4e-4, "two_level(p=2)", fit="quadratic through the origin", lam=1.1)
+    own = {"gauge_factor": {"error": 2.8e-3, "method": "two_level(p=2)"},
+           "dR_at_lambda_max": {"error": 3.4e-4, "method": "two_level(p=2)"}}
+    e, note = error_of("gauge_factor", None, r, {"quantity": "dR_at_lambda_max"}, own)
+    assert e == 2.8e-3 and note == "two_level(p=2)"
+    assert error_of("dR", 1.1, r, {"quantity": "dR_at_lambda_max"}, own)[0] == 3.4e-4
+    assert error_of("dR", 1.05, r, {"quantity": "dR_at_lambda_max"}, own)[0] is None
+    refused = {"gauge_factor": {"error": None, "method": "two_level(p=2)-refused: x"}}
+    assert error_of("gauge_factor", None, r, {"quantity": "dR_at_lambda_max"}, refused)[0] \
+        is None
+
+
 @pytest.mark.parametrize("method, text", [(None, "not asked"),
                                           ("two_level(p=2)-refused: not-coarser", "refused")])
 def test_missing_estimate_is_explicit(method, text):
