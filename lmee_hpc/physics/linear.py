@@ -125,6 +125,15 @@ class DirectSolver:
         for the Krylov solver's interface (a direct solve needs no starting point)."""
         return _solve_kept(self.ksp, self.keep, b, x)
 
+    def null_pivots(self) -> int | None:
+        """Pivots MUMPS found null in the current factorisation (INFOG(28), with ICNTL(24) =
+        1): the directions in which the Jacobian is numerically singular, and in which its
+        corrections are therefore zero. None if there is no factorisation."""
+        try:
+            return int(self.ksp.getPC().getFactorMatrix().getMumpsInfog(28))
+        except PETSc.Error:
+            return None
+
     def destroy(self) -> None:
         self.ksp.destroy()
         for obj in (self._A, self.keep):

@@ -56,7 +56,7 @@ from __future__ import annotations
 
 import functools
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 import ufl
@@ -81,6 +81,18 @@ class NewtonOutcome:
     iterations: int
     residual: float
     reason: str  # "converged", "max_it", "diverged", "stalled", "nan", "linear_solver"
+    #: residual norm after the predictor and after each correction (dimensionless)
+    residuals: list[float] = field(default_factory=list)
+    #: null pivots MUMPS found in the last factorisation of a failed attempt (None: not known,
+    #: e.g. the iterative solver)
+    null_pivots: int | None = None
+
+    def trace(self, last: int = 4) -> str:
+        """The residual norms of the attempt, shortened: "1.3e-03 → 2.2e-05 → … → 2.0e-05"."""
+        r = [f"{x:.2g}" for x in self.residuals]
+        if len(r) > last + 1:
+            r = r[:1] + ["…"] + r[-last:]
+        return " → ".join(r)
 
 
 class Mechanics:
@@ -540,8 +552,15 @@ class Mechanics:
             r0 = self._assemble_residual()
         tm["assembly"] = tm.get("assembly", 0.0) + time.perf_counter() - t0
         r = r0
+        trace = [float(r0)]
+
+        def failed(it, res, why):
+            null = getattr(self.linear, "null_pivots", None)
+            return NewtonOutcome(False, it, res, why, trace,
+                                 null() if null is not None and self.factorisations else None)
+
         if not np.isfinite(r0):
-            return NewtonOutcome(False, 0, r0, "nan")
+            return NewtonOutcome(False, 0, r0, "nan", trace)
         refactor = True
         self.factorisations = 0
         for it in range(1, self.max_it + 1):
@@ -554,11 +573,11 @@ class Mechanics:
                 try:
                     self.ksp.setUp()
                 except PETSc.Error:
-                    return NewtonOutcome(False, it, r, "linear_solver")
+                    return failed(it, r, "linear_solver")
                 tm["factorisation"] = tm.get("factorisation", 0.0) + time.perf_counter() - t1
                 self.factorisations += 1
             if not self._solve_update():
-                return NewtonOutcome(False, it, r, "linear_solver")
+                return failed(it, r, "linear_solver")
             t0 = time.perf_counter()
             r_old, r = r, self._assemble_residual()
             # Backtracking: a full step that raises the residual (or gives NaN, e.g. a log of a
@@ -571,18 +590,19 @@ class Mechanics:
                 alpha *= 0.5
                 r = self._assemble_residual()
             tm["assembly"] = tm.get("assembly", 0.0) + time.perf_counter() - t0
+            trace.append(float(r))
             if not np.isfinite(r):
-                return NewtonOutcome(False, it, r, "nan")
+                return failed(it, r, "nan")
             if it >= self.STALL_IT and r > self.STALL_RATIO * r0:
-                return NewtonOutcome(False, it, r, "stalled")
+                return failed(it, r, "stalled")
             if r <= max(self.rtol * r0, self.atol):
                 if self.cavity and not self.extend():
-                    return NewtonOutcome(False, it, r, "extension")
-                return NewtonOutcome(True, it, r, "converged")
+                    return failed(it, r, "extension")
+                return NewtonOutcome(True, it, r, "converged", trace)
             if r > 1e6 * max(r0, self.atol):
-                return NewtonOutcome(False, it, r, "diverged")
+                return failed(it, r, "diverged")
             refactor = r > self.REUSE_RATE * r_old
-        return NewtonOutcome(False, self.max_it, r, "max_it")
+        return failed(self.max_it, r, "max_it")
 
     # -------------------------------------------------------------------------------- stability
     @functools.cached_property

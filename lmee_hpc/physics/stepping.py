@@ -39,6 +39,18 @@ def _remedies(mech) -> str:
             "(mesh.neck_refinement) or lower lambda_max")
 
 
+def _attempt_detail(out) -> str:
+    """The residual norms of the last failed attempt, and MUMPS's null pivots if it found any
+    (a Jacobian that is numerically singular in those directions: Newton's corrections miss
+    them, and the residual stops falling; a bifurcation or limit point of the path)."""
+    text = f"; residuals {out.trace()}" if len(getattr(out, "residuals", ())) > 1 else ""
+    n = getattr(out, "null_pivots", None)
+    if n:
+        text += (f"; MUMPS found {n} null pivot(s) in its last factorisation: the tangent "
+                 f"stiffness is singular in {n} direction(s) there")
+    return text
+
+
 def advance(mech, lam_from: float, lam_to: float, history: list[float], *, min_increment: float,
             max_cutbacks: int, deadline: float | None = None, check=None) -> StepStats:
     """Drive ``mech`` from the accepted state at ``lam_from`` to ``lam_to`` (collective).
@@ -111,7 +123,8 @@ def advance(mech, lam_from: float, lam_to: float, history: list[float], *, min_i
                     what, hint = "MUMPS factorisation/solve failed", ""
                 raise LinearSolverFailed(f"{what} at {where}{hint}", lam=lam)
             raise NewtonDiverged(f"Newton did not converge at {where} after {cut} cut-backs "
-                                 f"(last: {last_reason}, residual {out.residual:.3g}); the "
+                                 f"(last: {last_reason}, residual {out.residual:.3g}"
+                                 f"{_attempt_detail(out)}); the "
                                  "state is near a limit point or the neck creases are too "
                                  "coarse for this stretch: try "
                                  + ("" if _all_rounded(mech) else

@@ -15,6 +15,7 @@ import pytest
 
 from lmee_hpc.errors import Cancelled, NewtonDiverged
 from lmee_hpc.physics import capillarity
+from lmee_hpc.physics.mechanics import NewtonOutcome
 from lmee_hpc.physics.stepping import advance
 
 
@@ -88,3 +89,44 @@ def test_a_stalled_step_advises_rounded_necks_only_where_a_neck_is_sharp(rho, ad
         advance(mech, 1.0, 1.1, [1.0], min_increment=1e-9, max_cutbacks=2)
     assert ("mesh.neck_fillet" in err.value.message) is advised
     assert "mesh.neck_refinement" in err.value.message
+
+
+def test_a_stalled_step_reports_its_residuals_and_null_pivots():
+    # The last failed attempt's residual norms and MUMPS's null pivots are in the message, so
+    # a plateau (a singular tangent) reads differently from slow convergence.
+    mech = _Stalling()
+    res = [1.3e-3, 2.2e-5] + [2.1e-5] * 9
+    mech.newton = lambda: NewtonOutcome(False, 10, res[-1], "stalled", res, null_pivots=1)
+    with pytest.raises(NewtonDiverged) as err:
+        advance(mech, 1.0, 1.1, [1.0], min_increment=1e-9, max_cutbacks=2)
+    msg = err.value.message
+    assert "residuals 0.0013 → … → 2.1e-05 → 2.1e-05 → 2.1e-05 → 2.1e-05" in msg
+    assert "MUMPS found 1 null pivot(s)" in msg
+    mech.newton = lambda: NewtonOutcome(False, 10, res[-1], "stalled", res, null_pivots=0)
+    with pytest.raises(NewtonDiverged) as err:
+        advance(mech, 1.0, 1.1, [1.0], min_increment=1e-9, max_cutbacks=2)
+    assert "null pivot" not in err.value.message
+
+
+def test_mumps_counts_the_null_pivots_of_a_singular_matrix():
+    # INFOG(28) of the LDLᵀ factorisation that DirectSolver sets up (ICNTL(24) = 1): a
+    # symmetric 4×4 matrix of rank 3 has one null pivot, the regular one none.
+    from mpi4py import MPI
+    from petsc4py import PETSc
+
+    from lmee_hpc.physics.linear import DirectSolver
+
+    def factorised(diag):
+        A = PETSc.Mat().createAIJ([4, 4], nnz=2, comm=MPI.COMM_SELF)
+        for i, d in enumerate(diag):
+            A.setValue(i, i, d)
+        A.setValue(0, 1, 0.5)
+        A.setValue(1, 0, 0.5)
+        A.assemble()
+        s = DirectSolver(MPI.COMM_SELF, f"test_null_{len(diag)}_{int(diag[2])}_")
+        s.set_operator(A)
+        s.ksp.setUp()
+        return s
+
+    assert factorised([2.0, 1.0, 0.0, -1.0]).null_pivots() == 1
+    assert factorised([2.0, 1.0, 3.0, -1.0]).null_pivots() == 0
