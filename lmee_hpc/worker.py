@@ -116,13 +116,26 @@ class _Live:
 
 
 class _Heartbeat(threading.Thread):
-    """Renews the lease every lease/3 s; sets ``live.lost`` when the attempt is no longer ours."""
+    """Renews the lease every lease/3 s; sets ``live.lost`` when the attempt is no longer ours.
+
+    Beside it runs a lease keeper process (:mod:`lmee_hpc.store.keeper`), which renews the
+    lease while a long call into MUMPS, PETSc or DOLFINx holds the interpreter lock and this
+    thread cannot run.
+    """
 
     def __init__(self, store: Store, claim: queue.Claim, live: _Live):
         super().__init__(daemon=True, name=f"heartbeat-{claim.run_id[:8]}")
         self.store, self.claim, self.live = store, claim, live
         self.halt = threading.Event()
         self.interval = max(0.05, claim.lease_s / 3.0)
+        self.keeper = None
+
+    def start(self) -> None:
+        super().start()
+        from .store import keeper
+
+        self.keeper = keeper.start(self.store, self.claim.run_id, self.claim.token,
+                                   self.claim.lease_s)
 
     def run(self) -> None:
         first = True
@@ -143,6 +156,10 @@ class _Heartbeat(threading.Thread):
     def stop(self) -> None:
         self.halt.set()
         self.join(timeout=10)
+        from .store import keeper
+
+        keeper.stop(self.keeper)
+        self.keeper = None
 
 
 class _Display:

@@ -13,7 +13,7 @@ description: >
 geometry: {family: horseshoe, k1: 1.7, k2: 1.7, theta1: 90, theta2: 80, periods: 1,
            electrodes: end_droplets}
 loading: {lambda_max: 1.1, steps: 2}
-mesh: {h: 0.6, refine: 1}   # h = 0.3 R, nested in its own coarse level (two-level estimate)
+mesh: {h: 0.3}
 outputs: {error_estimate: two_level}
 free:
   k1: {low: 1.5, high: 1.9}
@@ -23,7 +23,7 @@ free:
 objective: {kind: min_abs_gauge_factor, tolerance: 0.05}
 constraints: {adjusted_pairs: allow}
 screen:
-  overrides: {mesh: {h: 0.4, refine: 0}, outputs: {error_estimate: none}}
+  overrides: {mesh: {h: 0.4}, outputs: {error_estimate: none}}
   evaluations: 30
   confirm: 1
 budget: {evaluations: 1, wall_time_s: 9000}
