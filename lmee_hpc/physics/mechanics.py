@@ -118,7 +118,10 @@ class Mechanics:
     #: backtracking halvings of a Newton correction that raises the residual
     LINE_SEARCH_HALVINGS = 4
     #: an attempt is abandoned as stalled if after STALL_IT iterations ‖r‖ > STALL_RATIO·‖r₀‖
-    STALL_IT, STALL_RATIO = 10, 1e-3
+    #: and the last STALL_WINDOW iterations cut ‖r‖ by less than STALL_PROGRESS in all: a
+    #: plateau. Steady linear convergence (rate ≈ 1/2, as Newton's at a nearly singular
+    #: tangent: a state close to a bifurcation or limit point) goes on to ``max_it``.
+    STALL_IT, STALL_RATIO, STALL_WINDOW, STALL_PROGRESS = 10, 1e-3, 3, 0.5
     #: bulk modulus κ of the LM mesh extension, relative to its shear modulus 1 (ν ≈ 0.45): an
     #: extension that resists volume change follows the volume-preserving motion of the liquid
     #: far better than κ = 1, which squashed the LM cells at the neck crease of a k = 1.7 chain
@@ -528,6 +531,14 @@ class Mechanics:
         if self.cavity:
             self.P += fraction * self._dP
 
+    @classmethod
+    def stalled(cls, trace: list[float]) -> bool:
+        """Whether an attempt with residual norms ``trace`` (r₀, then one per iteration) is on a
+        plateau (see ``STALL_IT``)."""
+        it, r = len(trace) - 1, trace[-1]
+        return (it >= cls.STALL_IT and r > cls.STALL_RATIO * trace[0]
+                and r > cls.STALL_PROGRESS * trace[-1 - cls.STALL_WINDOW])
+
     def newton(self) -> NewtonOutcome:
         """Solve the current load level from the current state ``w`` (collective).
 
@@ -539,8 +550,9 @@ class Mechanics:
         A fresh Newton correction that raises the residual norm is halved (backtracking, at most
         ``LINE_SEARCH_HALVINGS`` times): near the neck creases at large stretch the full step
         overshoots. An attempt whose residual is still above ``STALL_RATIO``·‖r₀‖ after
-        ``STALL_IT`` iterations is abandoned as stalled, so the stepper cuts back early instead
-        of spending ``max_it`` iterations on it.
+        ``STALL_IT`` iterations and has not halved over the last ``STALL_WINDOW`` is abandoned
+        as stalled, so the stepper cuts back early instead of spending ``max_it`` iterations on
+        a plateau.
         """
         tm = self.timings
         t0 = time.perf_counter()
@@ -593,7 +605,7 @@ class Mechanics:
             trace.append(float(r))
             if not np.isfinite(r):
                 return failed(it, r, "nan")
-            if it >= self.STALL_IT and r > self.STALL_RATIO * r0:
+            if self.stalled(trace):
                 return failed(it, r, "stalled")
             if r <= max(self.rtol * r0, self.atol):
                 if self.cavity and not self.extend():

@@ -130,3 +130,17 @@ def test_mumps_counts_the_null_pivots_of_a_singular_matrix():
 
     assert factorised([2.0, 1.0, 0.0, -1.0]).null_pivots() == 1
     assert factorised([2.0, 1.0, 3.0, -1.0]).null_pivots() == 0
+
+
+def test_a_plateau_is_stalled_steady_linear_convergence_is_not():
+    from lmee_hpc.physics.mechanics import Mechanics
+
+    # Measured: the sharp-necked reference chain at λ = 1.673 (a plateau past its instability)
+    # and the plane-strain horseshoe at λ = 1.188 (rate ≈ 0.43, Newton's rate at a nearly
+    # singular tangent, after an overshoot).
+    plateau = [1e-6, 6e-7, 5e-7, 4.5e-7, 4.2e-7, 4e-7, 3.9e-7, 3.9e-7, 3.2e-7, 3.5e-7, 3.3e-7]
+    linear = [7.5e-6, 9e-4, 6e-4, 4e-4, 2.6e-4, 1.7e-4, 1.1e-4, 5.6e-5, 2.4e-5, 1e-5, 4.3e-6]
+    assert Mechanics.stalled(plateau)
+    assert not Mechanics.stalled(linear)
+    assert not Mechanics.stalled(plateau[:10])  # before STALL_IT iterations
+    assert not Mechanics.stalled(plateau[:10] + [9e-10])  # converging
