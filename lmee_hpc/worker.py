@@ -31,7 +31,7 @@ from pathlib import Path
 from typing import Any, Callable, Iterable
 
 from . import slurm
-from .store import queue
+from .store import keeper, queue
 from .store.arrays import arrays_path, write_arrays
 from .store.engine import Store, open_store
 from .store.records import curve_rows, result_row
@@ -132,8 +132,6 @@ class _Heartbeat(threading.Thread):
 
     def start(self) -> None:
         super().start()
-        from .store import keeper
-
         self.keeper = keeper.start(self.store, self.claim.run_id, self.claim.token,
                                    self.claim.lease_s)
 
@@ -156,8 +154,6 @@ class _Heartbeat(threading.Thread):
     def stop(self) -> None:
         self.halt.set()
         self.join(timeout=10)
-        from .store import keeper
-
         keeper.stop(self.keeper)
         self.keeper = None
 

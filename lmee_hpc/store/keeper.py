@@ -33,7 +33,8 @@ import time
 from sqlalchemy import update
 
 from .engine import Store
-from .models import RUNNING, Run
+from .models import Run
+from .queue import held_by
 
 log = logging.getLogger(__name__)
 
@@ -50,9 +51,8 @@ def renew(store: Store, run_id: str, token: str, lease_s: float, silence_s: floa
     now = time.time() if now is None else now
     with store.write() as s:
         return s.execute(update(Run).where(
-            Run.run_id == run_id, Run.claim_token == token, Run.state == RUNNING,
-            Run.heartbeat_at >= now - silence_s).values(lease_expires_at=now + lease_s)
-        ).rowcount == 1
+            *held_by(run_id, token), Run.heartbeat_at >= now - silence_s)
+            .values(lease_expires_at=now + lease_s)).rowcount == 1
 
 
 def start(store: Store, run_id: str, token: str, lease_s: float,
@@ -80,19 +80,22 @@ def start(store: Store, run_id: str, token: str, lease_s: float,
     return proc
 
 
+#: Keepers told to end and not yet seen to exit (reaped by later calls of :func:`stop`).
+_ending: list[subprocess.Popen] = []
+
+
 def stop(proc: subprocess.Popen | None) -> None:
-    """End a keeper: close its pipe and wait for it (killed after 5 s)."""
-    if proc is None:
-        return
-    try:
-        proc.stdin.close()
-    except OSError:
-        pass
-    try:
-        proc.wait(timeout=5)
-    except subprocess.TimeoutExpired:
-        proc.kill()
-        proc.wait()
+    """Tell a keeper to end by closing its pipe, without waiting for it: a keeper still starting
+    up needs most of a second to get there, which a short run should not pay. It exits on the
+    closed pipe, or at its next renewal, which touches no row once the attempt has ended.
+    Keepers that have exited by now are reaped."""
+    if proc is not None:
+        try:
+            proc.stdin.close()
+        except OSError:
+            pass
+        _ending.append(proc)
+    _ending[:] = [p for p in _ending if p.poll() is None]
 
 
 def _env() -> dict[str, str]:

@@ -246,8 +246,13 @@ def claim(store: Store, worker: str, lease_s: float, job_ids: Iterable[str] | No
                      run.output_dir, lease_s)
 
 
+def held_by(run_id: str, token: str):
+    """SQL conditions: the run is RUNNING under the claim with this token."""
+    return (Run.run_id == run_id, Run.claim_token == token, Run.state == RUNNING)
+
+
 def _mine(c: Claim):
-    return (Run.run_id == c.run_id, Run.claim_token == c.token, Run.state == RUNNING)
+    return held_by(c.run_id, c.token)
 
 
 def heartbeat(store: Store, c: Claim, progress: tuple[int, int, float] | None = None) -> bool:

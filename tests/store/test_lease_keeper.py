@@ -65,7 +65,7 @@ def test_the_lease_outlives_a_blocked_interpreter_only_with_the_keeper(store, wi
     finally:
         keeper.stop(proc)
     if proc is not None:
-        assert proc.returncode == 0
+        assert proc.wait(timeout=20) == 0
 
 
 def test_the_keeper_ends_when_the_attempt_is_no_longer_ours(store):
