@@ -218,7 +218,7 @@ def open_store(url: str | None = None, results_root: str | Path | None = None,
     engine = make_engine(url)
     try:
         with database_errors(url):
-            with engine.connect() as conn:
+            with migrate.consistent(engine) as conn:
                 state = migrate.check(conn, url)
             if state.status == "empty":
                 if not create:

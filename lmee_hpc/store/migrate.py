@@ -133,6 +133,22 @@ def refusal(url: str, st: DbState) -> str:
     return f"{where} is at revision {st.revision}"
 
 
+@contextmanager
+def consistent(engine: Engine) -> Iterator[Connection]:
+    """A connection whose statements all read one snapshot of the database.
+
+    :func:`state_of` reads the table list and then ``lmee_meta``. Under PostgreSQL's default
+    READ COMMITTED every statement sees the commits made before it, so an upgrade committing
+    between the two reads looks like a database that is neither old nor new ("schema version 3
+    but no alembic_version table"). REPEATABLE READ takes one snapshot for the transaction.
+    SQLite needs nothing: its read transaction (``BEGIN DEFERRED``) is already one snapshot.
+    """
+    with engine.connect() as conn:
+        if engine.dialect.name == "postgresql":
+            conn = conn.execution_options(isolation_level="REPEATABLE READ")
+        yield conn
+
+
 def check(conn: Connection, url: str) -> DbState:
     """The database's state if it can be used as it is (``current`` or ``empty``).
 
@@ -315,7 +331,7 @@ def upgrade(url: str | None = None, backup: bool = True) -> UpgradeReport:
 def _upgrade(engine: Engine, url: str, path: Path | None, backup: bool) -> UpgradeReport:
     from alembic import command
 
-    with engine.connect() as conn:
+    with consistent(engine) as conn:
         st = state_of(conn)
     rep = UpgradeReport(mask_url(url), st.revision, head())
     if st.status == "empty":
@@ -358,7 +374,7 @@ def current(url: str | None = None) -> DbState:
         raise StoreError(f"no database at {mask_url(url)}")
     engine = make_engine(url)
     try:
-        with database_errors(url), engine.connect() as conn:
+        with database_errors(url), consistent(engine) as conn:
             return state_of(conn)
     finally:
         engine.dispose()

@@ -295,6 +295,23 @@ def test_workers_at_an_old_database_refuse_and_one_upgrade_migrates(old_db, tmp_
     assert len(snapshot(old_db)["results"]) == 2
 
 
+def test_the_revision_is_read_from_one_snapshot(old_db):
+    """An upgrade that commits while another process reads the revision is seen whole or not
+    at all. Under PostgreSQL's READ COMMITTED the table list and ``lmee_meta`` were read from
+    two snapshots, and a second ``lmee db upgrade`` refused the database half-way through the
+    first one's commit ("schema version 3 but no alembic_version table")."""
+    eng = make_engine(old_db)
+    try:
+        with migrate.consistent(eng) as conn:
+            conn.execute(text("SELECT count(*) FROM lmee_meta")).scalar()  # the snapshot starts
+            migrate.upgrade(old_db, backup=False)  # commits from another connection
+            seen = migrate.state_of(conn)
+    finally:
+        eng.dispose()
+    assert (seen.status, seen.revision, seen.legacy) == ("older", migrate.LEGACY_REVISION, True)
+    assert migrate.current(old_db).status == "current"
+
+
 def test_runs_of_an_older_result_format_stay_beside_new_ones(store, monkeypatch):
     """After a result-format bump the same job file is a new job with new runs; the old runs
     keep their ids and numbers, are not claimed by the new lmee, and are told apart in queries."""
