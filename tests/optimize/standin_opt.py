@@ -7,6 +7,9 @@ G = 1 + ((θ − 47°)/20°)² + 4·(k − 1.6)² on sawtooth scenes (one load s
 
 ``LMEE_STANDIN_SLEEP``: seconds to sleep per run; ``LMEE_STANDIN_MARK``: a folder, each call
 appends ``<scene hash> <pid>`` to ``calls.txt`` there (to count executions across processes).
+``LMEE_STANDIN_TOGETHER``: seconds a run waits (before its sleep) for a run of another process
+to be in progress too (``running.<pid>`` files in the mark folder), so that whether two workers
+run at once depends on what is queued, not on how busy the machine is.
 """
 
 from __future__ import annotations
@@ -35,8 +38,20 @@ def run_scene(spec, comm, progress=None):
         with open(os.path.join(mark, "calls.txt"), "a") as f:
             f.write(f"{key} {os.getpid()}\n")
     sleep = float(os.environ.get("LMEE_STANDIN_SLEEP", "0"))
-    if sleep:
-        time.sleep(sleep)
+    together = float(os.environ.get("LMEE_STANDIN_TOGETHER", "0"))
+    running = os.path.join(mark, f"running.{os.getpid()}") if mark and together else None
+    if running:
+        open(running, "w").close()
+        end = time.monotonic() + together
+        while (sum(n.startswith("running.") for n in os.listdir(mark)) < 2
+               and time.monotonic() < end):
+            time.sleep(0.01)
+    try:
+        if sleep:
+            time.sleep(sleep)
+    finally:
+        if running:
+            os.remove(running)
     lam = spec.loading.lambda_max
     G = gauge(g)
     dR = G * (lam - 1.0)

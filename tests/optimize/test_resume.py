@@ -37,8 +37,8 @@ def _spec(tmp_path) -> Path:
     return p
 
 
-def _env(mark: Path, sleep: float = 0.4) -> dict:
-    e = env(LMEE_STANDIN_SLEEP=sleep, LMEE_STANDIN_MARK=mark)
+def _env(mark: Path, sleep: float = 0.4, **extra) -> dict:
+    e = env(LMEE_STANDIN_SLEEP=sleep, LMEE_STANDIN_MARK=mark, **extra)
     e["PYTHONPATH"] = os.pathsep.join([str(HERE), e["PYTHONPATH"]])
     return e
 
@@ -118,7 +118,7 @@ def test_batches_keep_separate_workers_busy(db_url, tmp_path):
     opt = _start(spec, db_url, results, mark, "--no-work", "--batch", "2")
     workers = [subprocess.Popen([str(LMEE), "worker", "--db", db_url, "--results", str(results),
                                  "--pipeline", "standin_opt:run_scene", "--poll", "0.05",
-                                 "--lease", "5"], env=_env(mark, 0.5),
+                                 "--lease", "5"], env=_env(mark, 0.5, LMEE_STANDIN_TOGETHER=20),
                                 stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
                for _ in range(2)]
     try:
@@ -136,7 +136,9 @@ def test_batches_keep_separate_workers_busy(db_url, tmp_path):
         spans = {r.run_id: (r.claimed_at, r.finished_at, r.worker) for r in s.scalars(select(Run))}
     st.dispose()
     # While the budget lasts two candidates are pending: each run overlaps a run of the other
-    # worker (the optimiser refills the queue as each run ends).
+    # worker (the optimiser refills the queue as each run ends). A run waits up to 20 s for
+    # one of the other worker to start (LMEE_STANDIN_TOGETHER), so a loaded machine does not
+    # decide this; with one candidate pending at a time no run would find a partner.
     order = [spans[c.run_id] for c in hist.candidates]
     overlapped = [any(w != w2 and a < b2 and a2 < b for (a2, b2, w2) in order)
                   for (a, b, w) in order]
