@@ -75,8 +75,8 @@ def advance(mech, lam_from: float, lam_to: float, history: list[float], *, min_i
             dlam = lam_to - lam
         target = lam + dlam
         prev2 = history[-2] if len(history) >= 2 else None
-        mech.initial_guess(target, history[-1], prev2)
         mech.set_stretch(target)
+        mech.initial_guess(target, history[-1], prev2)  # with the new grip values
         out = mech.newton()
         its += out.iterations
         inverted = False

@@ -49,6 +49,59 @@ def test_mechanics_residual_ignores_lm_interior(chain):
     assert abs(r2 - r1) < 1e-12 * r1
 
 
+def test_lifting_is_left_out_only_when_the_state_has_its_dirichlet_values(chain, monkeypatch):
+    """The residual skips the lifting term A·(g − w) when w already has every Dirichlet value
+    (the predictor imposes them): it is then zero, and the residual is the one with it, to
+    round-off. After a restore the grip is behind its new value and the lifting is assembled."""
+    _, mech = chain
+    mech.restore()
+    mech.set_stretch(1.3)
+    assert not mech._bcs_hold()  # the accepted state has the old grip
+    mech.initial_guess(1.3, 1.0, None)
+    mech.P[:] = 0.7
+    assert mech._bcs_hold()
+    r1 = mech._assemble_residual()
+    b1 = mech.b.array.copy()
+    monkeypatch.setattr(mech, "_bcs_hold", lambda: False)
+    r2 = mech._assemble_residual()
+    assert r1 > 1e-2
+    assert np.max(np.abs(mech.b.array - b1)) < 1e-12 * r1
+    assert abs(r2 - r1) < 1e-12 * r1
+
+
+def test_reused_extension_tangent_gives_the_same_extension(chain, monkeypatch):
+    """The extension's predictor reuses the last factorised tangent (one factorisation less
+    per load step); Newton converges to the same LM interior as with a fresh tangent."""
+    _, mech = chain
+    interiors, factorisations = [], []
+    calls = {"n": 0}
+    orig = Mechanics._ext_jacobian
+
+    def counted(self):
+        calls["n"] += 1
+        return orig(self)
+
+    monkeypatch.setattr(Mechanics, "_ext_jacobian", counted)
+    for fresh in (True, False):
+        mech.w_prev.x.array[:] = 0.0
+        mech.P_prev[:] = 0.0
+        mech.restore()
+        mech._ext_warm = False
+        history = [1.0]
+        advance(mech, 1.0, 1.15, history, min_increment=1e-4, max_cutbacks=8)
+        calls["n"] = 0
+        if fresh:
+            mech._ext_warm = False  # as before the reuse: a new tangent at the accepted state
+        advance(mech, 1.15, 1.3, history, min_increment=1e-4, max_cutbacks=8)
+        interiors.append(mech.w.x.array[mech.ext_rows].copy())
+        factorisations.append(calls["n"])
+    scale = np.max(np.abs(interiors[0]))
+    assert scale > 1e-2
+    # both converged to the extension's tolerance (rtol 1e-9 of the boundary coupling)
+    assert np.max(np.abs(interiors[1] - interiors[0])) < 1e-7 * scale
+    assert factorisations[1] < factorisations[0], factorisations
+
+
 def test_accepted_state_has_a_converged_extension(chain):
     """After a load step the extension is at its stationary point (residual on the LM-only
     rows at the Newton tolerance) and the LM mesh is not folded."""
