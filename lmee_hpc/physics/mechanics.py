@@ -614,7 +614,6 @@ class Mechanics:
                 tm["factorisation"] = tm.get("factorisation", 0.0) + time.perf_counter() - t1
                 self.factorisations += 1
             if not self._solve_update():
-
                 return failed(it, r, "linear_solver")
             t0 = time.perf_counter()
             r_old, r = r, self._assemble_residual()
@@ -864,7 +863,7 @@ class Mechanics:
         rows = self.ext_rows
         owned = len(self._ext_full.array)
         self._set_state(done)
-        if not (reuse and self._K_ii is not None):
+        if not reuse:  # (reuse is only offered after a try that left factors)
             self._ext_jacobian()
         delta = trial[:owned] - done[:owned]
         delta[rows] = 0.0
