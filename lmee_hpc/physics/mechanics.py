@@ -55,6 +55,7 @@ failed factorisation abort the attempt.
 from __future__ import annotations
 
 import functools
+import math
 import time
 from dataclasses import dataclass, field
 
@@ -86,6 +87,9 @@ class NewtonOutcome:
     #: null pivots MUMPS found in the last factorisation of a failed attempt (None: not known,
     #: e.g. the iterative solver)
     null_pivots: int | None = None
+    #: Jacobians assembled and factorised by a converged attempt (0: it converged on the
+    #: factors it started with); None: not counted
+    factorisations: int | None = None
 
     def trace(self, last: int = 4) -> str:
         """The residual norms of the attempt, shortened: "1.3e-03 → 2.2e-05 → … → 2.0e-05"."""
@@ -113,8 +117,17 @@ class Mechanics:
             (:class:`.capillarity.Capillarity`); None or zero tension: none.
     """
 
-    #: keep the factorisation while each iteration cuts the residual at least this much
+    #: with the iterative solver, keep the preconditioner while each iteration cuts the
+    #: residual at least this much (the direct solver's rule is :meth:`keep_factors`)
     REUSE_RATE = 0.05
+    #: cost of a Jacobian assembly and factorisation in units of one Newton iteration on old
+    #: factors (a residual and a re-solve). Measured on the reference chain (k = 1.7, n = 4,
+    #: 46.5 k dofs, one rank): 0.81 s against 0.068 s; the ratio grows with the problem
+    #: (the factorisation grows faster than a solve), so a fixed 12 errs towards refactorising
+    FACTOR_COST = 12.0
+    #: residual cut per iteration of Newton on fresh factors, for the cost comparison (measured
+    #: 10⁻³–10⁻² on the reference chain)
+    FRESH_RATE = 1e-2
     #: backtracking halvings of a Newton correction that raises the residual
     LINE_SEARCH_HALVINGS = 4
     #: an attempt is abandoned as stalled if after STALL_IT iterations ‖r‖ > STALL_RATIO·‖r₀‖
@@ -275,6 +288,9 @@ class Mechanics:
                                              options_prefix, rtol=krylov_rtol, keep=keep)
         self.ksp = self.linear.ksp
         self.krylov_iterations = 0  # linear iterations of the iterative solver, cumulative
+        #: the factors (and cavity solves) are those of the Jacobian at the accepted state, left
+        #: by :meth:`negative_modes`; the next :meth:`newton` starts on them
+        self._tangent_warm = False
         self.extension_iterations = 0  # Newton iterations of the LM extension, cumulative
         if self.cavity:
             self._ext_solver = linear.extension_solver(self.comm, options_prefix + "ext_", kind)
@@ -382,6 +398,7 @@ class Mechanics:
         self._ext_tmp = self.K_ext.createVecLeft()
         self._B = [fem.petsc.create_vector(f) for f in self._dV_forms]  # ghosted: assembled into
         self._X = [self.A.createVecLeft() for _ in self.ms.lm_clusters]
+        self._S = None  # S = BᵀX of the current factors (None: X to be solved again)
         self.V0 = np.array([assemble(self.comm, f) for f in self._V_forms])
 
     def set_lm_pressures(self, pressures, history: bool = False) -> None:
@@ -498,6 +515,7 @@ class Mechanics:
 
     def _assemble_jacobian(self):
         A = self.A
+        self._S = None  # X = A⁻¹B belongs to the old Jacobian
         A.zeroEntries()
         fem.petsc.assemble_matrix(A, self.Jform, self.bcs)
         A.assemble()
@@ -520,20 +538,21 @@ class Mechanics:
         # a factorisation with (near-)null pivots can return non-finite corrections silently
         if reason <= 0 or not np.isfinite(self.dw.norm()):
             return False
-        if self.cavity:
+        if self.cavity and self._S is None:  # a new Jacobian: X = A⁻¹B again
             for Bc, Xc in zip(self._B, self._X):
-                # X = A⁻¹B changes little from one correction to the next (not at all when
-                # the Jacobian is reused): the last X is the Krylov solver's start. Measured
+                # X = A⁻¹B changes little from one Jacobian to the next: the last X is the
+                # Krylov solver's start (a reused Jacobian reuses X itself). Measured
                 # on the C4 sample (4 clusters, 42.5 k dofs, λ 1 → 1.2): 1497 against 2751
                 # FGMRES iterations, 93 against 141 s, the same stress to 1e-15
                 reason = self.linear.solve(Bc, Xc, guess=True)
                 self.krylov_iterations += ksp.getIterationNumber()
                 if reason <= 0:
                     return False
-            S = self._cavity_schur()
+            self._S = self._cavity_schur()
+        if self.cavity:
             rhs = self.g - np.array([Bc.dot(self.dw) for Bc in self._B])
             try:
-                dP = np.linalg.solve(S, rhs)
+                dP = np.linalg.solve(self._S, rhs)
             except np.linalg.LinAlgError:
                 return False
             for Xc, d in zip(self._X, dP):
@@ -567,10 +586,14 @@ class Mechanics:
     def newton(self) -> NewtonOutcome:
         """Solve the current load level from the current state ``w`` (collective).
 
-        The Jacobian is assembled and factorised on the first iteration; later iterations reuse
-        the factorisation while the residual keeps falling by at least ``REUSE_RATE`` per
-        iteration (a re-solve costs ~1/50 of a factorisation), and refactorise otherwise. Only
-        the residual decides convergence, so reuse never changes what is accepted.
+        The Jacobian is assembled and factorised on the first iteration, unless the factors of
+        the accepted state's Jacobian are at hand (the stability check leaves them, direct
+        solver): then the attempt starts on those. Later iterations reuse the factors while
+        that is expected to be cheaper than refactorising (:meth:`keep_factors`; the iterative
+        solver: while the residual falls by at least ``REUSE_RATE`` per iteration). A
+        correction on reused factors that does not lower the residual is undone and taken
+        again on a fresh Jacobian. Only the residual decides convergence, so reuse never
+        changes what is accepted, only the path to it (to the Newton tolerance).
 
         A fresh Newton correction that raises the residual norm is halved (backtracking, at most
         ``LINE_SEARCH_HALVINGS`` times): near the neck creases at large stretch the full step
@@ -598,8 +621,10 @@ class Mechanics:
 
         if not np.isfinite(r0):
             return NewtonOutcome(False, 0, r0, "nan", trace)
-        refactor = True
+        refactor = not self._tangent_warm
+        self._tangent_warm = False
         self.factorisations = 0
+        target = max(self.rtol * r0, self.atol)
         for it in range(1, self.max_it + 1):
             if refactor:
                 t0 = time.perf_counter()
@@ -617,6 +642,13 @@ class Mechanics:
                 return failed(it, r, "linear_solver")
             t0 = time.perf_counter()
             r_old, r = r, self._assemble_residual()
+            if not refactor and not (np.isfinite(r) and r < r_old):
+                # reused factors that no longer lower the residual: undo, refactorise
+                self._step_back(1.0)
+                r = self._assemble_residual()
+                tm["assembly"] = tm.get("assembly", 0.0) + time.perf_counter() - t0
+                refactor = True
+                continue
             # Backtracking: a full step that raises the residual (or gives NaN, e.g. a log of a
             # negative J) is halved up to LINE_SEARCH_HALVINGS times; the last try is kept.
             alpha = 1.0
@@ -632,14 +664,41 @@ class Mechanics:
                 return failed(it, r, "nan")
             if self.stalled(trace):
                 return failed(it, r, "stalled")
-            if r <= max(self.rtol * r0, self.atol):
+            if r <= target:
                 if self.cavity and not self.extend():
                     return failed(it, r, "extension")
-                return NewtonOutcome(True, it, r, "converged", trace)
+                return NewtonOutcome(True, it, r, "converged", trace,
+                                     factorisations=self.factorisations)
             if r > 1e6 * max(r0, self.atol):
                 return failed(it, r, "diverged")
-            refactor = r > self.REUSE_RATE * r_old
+            if self.linear.kind == "direct":
+                refactor = not self.keep_factors(r, r_old, target, self.max_it - it)
+            else:
+                refactor = r > self.REUSE_RATE * r_old
         return failed(self.max_it, r, "max_it")
+
+    @classmethod
+    def keep_factors(cls, r: float, r_old: float, target: float, its_left: int) -> bool:
+        """Whether Newton's next iteration should reuse the factors it has (a chord iteration)
+        instead of assembling and factorising the Jacobian again.
+
+        The last iteration cut the residual norm from ``r_old`` to ``r``. Going on at that rate,
+        the old factors reach ``target`` in n_old = ln(r/target)/ln(r_old/r) iterations; fresh
+        ones, at ``FRESH_RATE`` per iteration, in n_new = ln(r/target)/ln(1/FRESH_RATE), after
+        a factorisation that costs ``FACTOR_COST`` iterations. Keep while
+        n_old ≤ n_new + FACTOR_COST and n_old fits in the ``its_left`` iterations. On the
+        reference chain the factors of the accepted state cut the next level's predictor
+        residual by about 0.09 per iteration: 8 chord iterations instead of a factorisation
+        and 4 iterations.
+        """
+        if not (np.isfinite(r) and r < r_old):
+            return False
+        if r <= target:
+            return True
+        need = math.log(r / target)
+        n_old = need / math.log(r_old / r)
+        n_new = need / math.log(1.0 / cls.FRESH_RATE)
+        return n_old <= min(float(its_left), n_new + cls.FACTOR_COST)
 
     # -------------------------------------------------------------------------------- stability
     @functools.cached_property
@@ -674,10 +733,11 @@ class Mechanics:
         self.linear.set_operator(self.A)
         self.ksp.setUp()
         neg = self.linear.inertia()[0]
+        self._tangent_warm = True  # the next Newton attempt starts on these factors
         if self.cavity:
             for Bc, Xc in zip(self._B, self._X):
                 self.linear.solve(Bc, Xc)
-            S = self._cavity_schur()
+            S = self._S = self._cavity_schur()
             neg += int(np.sum(np.linalg.eigvalsh(0.5 * (S + S.T)) > 0.0))
         n_constraints = self.n_constraints
         self.timings["factorisation"] = (self.timings.get("factorisation", 0.0)
@@ -879,7 +939,7 @@ class Mechanics:
         r_vec = self._ext_residual()
         r = self._norm(r_vec)
         refactor = False  # the first correction reuses the predictor's factors (chord step)
-        for _ in range(self.EXT_MAX_IT):
+        for k in range(self.EXT_MAX_IT):
             if not np.isfinite(r):
                 return False
             if r <= tol:
@@ -899,7 +959,7 @@ class Mechanics:
                     break
                 alpha *= 0.5
             interior = interior - alpha * step
-            refactor = alpha < 1.0 or r > self.REUSE_RATE * r_old
+            refactor = alpha < 1.0 or not self.keep_factors(r, r_old, tol, self.EXT_MAX_IT - k - 1)
         return False
 
     # ------------------------------------------------------------------------------ diagnostics

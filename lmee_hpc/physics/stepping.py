@@ -51,6 +51,15 @@ def _attempt_detail(out) -> str:
     return text
 
 
+def _easy(out) -> bool:
+    """Whether a converged attempt was well inside Newton's basin: it needed at most one
+    factorisation (with factors reused while they pay, the iteration count says little), or,
+    where factorisations are not counted, at most 4 iterations. Two easy steps in a row double
+    the increment."""
+    n = getattr(out, "factorisations", None)
+    return n <= 1 if n is not None else out.iterations <= 4
+
+
 def advance(mech, lam_from: float, lam_to: float, history: list[float], *, min_increment: float,
             max_cutbacks: int, deadline: float | None = None, check=None) -> StepStats:
     """Drive ``mech`` from the accepted state at ``lam_from`` to ``lam_to`` (collective).
@@ -89,7 +98,7 @@ def advance(mech, lam_from: float, lam_to: float, history: list[float], *, min_i
             history.append(target)
             lam = target
             sub += 1
-            easy = easy + 1 if out.iterations <= 4 else 0
+            easy = easy + 1 if _easy(out) else 0
             if easy >= 2:
                 dlam *= 2.0
                 easy = 0

@@ -71,8 +71,13 @@ def test_lifting_is_left_out_only_when_the_state_has_its_dirichlet_values(chain,
 
 def test_reused_extension_tangent_gives_the_same_extension(chain, monkeypatch):
     """The extension's predictor reuses the last factorised tangent (one factorisation less
-    per load step); Newton converges to the same LM interior as with a fresh tangent."""
+    per load step); Newton converges to the same LM interior as with a fresh tangent. The
+    iterations after the predictor refactorise by the plain rate rule here (each must cut the
+    residual 20-fold), so that only the predictor's reuse is counted: kept by the cost rule,
+    the fresh path's factors carry it to convergence too and both take one factorisation."""
     _, mech = chain
+    monkeypatch.setattr(Mechanics, "keep_factors",
+                        staticmethod(lambda r, r_old, target, its_left: r <= 0.05 * r_old))
     interiors, factorisations = [], []
     calls = {"n": 0}
     orig = Mechanics._ext_jacobian
@@ -100,6 +105,47 @@ def test_reused_extension_tangent_gives_the_same_extension(chain, monkeypatch):
     # both converged to the extension's tolerance (rtol 1e-9 of the boundary coupling)
     assert np.max(np.abs(interiors[1] - interiors[0])) < 1e-7 * scale
     assert factorisations[1] < factorisations[0], factorisations
+
+
+def test_next_level_starts_on_the_stability_checks_factors(chain, monkeypatch):
+    """The stability check factorises the accepted state's Jacobian; the next load level's
+    Newton starts on those factors and, at this step size, needs no Jacobian of its own. It
+    converges to the state a cold start (fresh Jacobian at the predictor) reaches, to the
+    Newton tolerance."""
+    _, mech = chain
+    calls = {"n": 0}
+    orig = Mechanics._assemble_jacobian
+
+    def counted(self):
+        calls["n"] += 1
+        return orig(self)
+
+    monkeypatch.setattr(Mechanics, "_assemble_jacobian", counted)
+    states, reactions, jacobians = [], [], []
+    for warm in (False, True):
+        mech.w_prev.x.array[:] = 0.0
+        mech.P_prev[:] = 0.0
+        mech.restore()
+        mech._tangent_warm = False
+        history = [1.0]
+        advance(mech, 1.0, 1.15, history, min_increment=1e-4, max_cutbacks=8)
+        if warm:
+            assert mech.negative_modes() == 0
+            assert mech._tangent_warm
+        calls["n"] = 0
+        advance(mech, 1.15, 1.3, history, min_increment=1e-4, max_cutbacks=8)
+        jacobians.append(calls["n"])
+        states.append(mech.w.x.array.copy())
+        reactions.append(mech.reaction())
+    free = np.setdiff1d(np.arange(mech.A.getLocalSize()[0]), mech.ext_rows)
+    scale = mech.comm.allreduce(float(np.max(np.abs(states[0][free]))), op=MPI.MAX)
+    diff = mech.comm.allreduce(float(np.max(np.abs(states[1][free] - states[0][free]))),
+                               op=MPI.MAX)
+    assert scale > 1e-2
+    # both converged to rtol 1e-9 of the first residual: states agree far below 1e-7
+    assert diff < 1e-7 * scale, diff / scale
+    assert abs(reactions[1] - reactions[0]) < 1e-7 * abs(reactions[0])
+    assert jacobians == [1, 0], jacobians
 
 
 def test_accepted_state_has_a_converged_extension(chain):

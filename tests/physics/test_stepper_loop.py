@@ -15,8 +15,8 @@ import pytest
 
 from lmee_hpc.errors import Cancelled, NewtonDiverged
 from lmee_hpc.physics import capillarity
-from lmee_hpc.physics.mechanics import NewtonOutcome
-from lmee_hpc.physics.stepping import advance
+from lmee_hpc.physics.mechanics import Mechanics, NewtonOutcome
+from lmee_hpc.physics.stepping import _easy, advance
 
 
 class _Stalling:
@@ -144,3 +144,40 @@ def test_a_plateau_is_stalled_steady_linear_convergence_is_not():
     assert not Mechanics.stalled(linear)
     assert not Mechanics.stalled(plateau[:10])  # before STALL_IT iterations
     assert not Mechanics.stalled(plateau[:10] + [9e-10])  # converging
+
+
+# ----------------------------------------------------------------------- reuse of the factors
+#: residual norms of one load level of the reference chain (k = 1.7, n = 4, λ 1.9 → 2.0) on the
+#: factors of the accepted state at λ = 1.9, measured: a chord iteration, no factorisation
+_CHORD_TRACE = [8.7e-02, 8.4e-03, 3.8e-04, 1.5e-05, 8.5e-07, 7.9e-08, 9.3e-09, 1.2e-09,
+                1.6e-10, 2.3e-11]
+
+
+def test_newton_keeps_factors_while_they_are_cheaper_than_new_ones():
+    """The rule behind each reuse: at the measured chord rates of the reference chain (0.05–0.2
+    per iteration) the old factors reach the tolerance in fewer iterations than a
+    factorisation (worth FACTOR_COST = 12) and the fresh iterations would cost; a slow rate, a
+    rising or NaN residual, or too few iterations left call for new factors."""
+    keep = Mechanics.keep_factors
+    target = 1e-9 * _CHORD_TRACE[0]
+    for it in range(1, len(_CHORD_TRACE) - 1):
+        assert keep(_CHORD_TRACE[it], _CHORD_TRACE[it - 1], target, 25 - it), it
+    # rate 0.6 from 1e-2 to 1e-10: 36 iterations against 12 + 4
+    assert not keep(6e-3, 1e-2, 1e-10, 24)
+    # rate 0.3 would do it in 15.3 iterations (12 + 3.3 fresh: kept), but only 10 are left
+    assert keep(3e-3, 1e-2, 3e-11, 24)
+    assert not keep(3e-3, 1e-2, 3e-11, 10)
+    assert not keep(1.1e-2, 1e-2, 1e-10, 24)
+    assert not keep(float("nan"), 1e-2, 1e-10, 24)
+    assert keep(1e-11, 1e-2, 1e-10, 0)  # converged: nothing to decide
+
+
+def test_a_step_is_easy_by_its_factorisations_when_they_are_counted():
+    """Δλ doubles after two easy steps. With factors reused across iterations and load levels
+    the iteration count says little; an attempt that converged on at most one factorisation is
+    easy. Where factorisations are not counted the old rule (≤ 4 iterations) holds."""
+    assert _easy(NewtonOutcome(True, 10, 1e-12, "converged", factorisations=0))
+    assert _easy(NewtonOutcome(True, 6, 1e-12, "converged", factorisations=1))
+    assert not _easy(NewtonOutcome(True, 4, 1e-12, "converged", factorisations=2))
+    assert _easy(NewtonOutcome(True, 4, 1e-12, "converged"))
+    assert not _easy(NewtonOutcome(True, 5, 1e-12, "converged"))
