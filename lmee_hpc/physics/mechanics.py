@@ -687,9 +687,9 @@ class Mechanics:
         ones, at ``FRESH_RATE`` per iteration, in n_new = ln(r/target)/ln(1/FRESH_RATE), after
         a factorisation that costs ``FACTOR_COST`` iterations. Keep while
         n_old ≤ n_new + FACTOR_COST and n_old fits in the ``its_left`` iterations. On the
-        reference chain the factors of the accepted state cut the next level's predictor
-        residual by about 0.09 per iteration: 8 chord iterations instead of a factorisation
-        and 4 iterations.
+        reference chain the factors of the accepted state cut the next level's residual by
+        0.05–0.2 per iteration: 9–11 chord iterations instead of a factorisation and 4–5
+        iterations.
         """
         if not (np.isfinite(r) and r < r_old):
             return False
