@@ -538,18 +538,18 @@ class Mechanics:
         # a factorisation with (near-)null pivots can return non-finite corrections silently
         if reason <= 0 or not np.isfinite(self.dw.norm()):
             return False
-        if self.cavity and self._S is None:  # a new Jacobian: X = A⁻¹B again
-            for Bc, Xc in zip(self._B, self._X):
-                # X = A⁻¹B changes little from one Jacobian to the next: the last X is the
-                # Krylov solver's start (a reused Jacobian reuses X itself). Measured
-                # on the C4 sample (4 clusters, 42.5 k dofs, λ 1 → 1.2): 1497 against 2751
-                # FGMRES iterations, 93 against 141 s, the same stress to 1e-15
-                reason = self.linear.solve(Bc, Xc, guess=True)
-                self.krylov_iterations += ksp.getIterationNumber()
-                if reason <= 0:
-                    return False
-            self._S = self._cavity_schur()
         if self.cavity:
+            if self._S is None:  # a new Jacobian: X = A⁻¹B again (a reused one reuses X)
+                for Bc, Xc in zip(self._B, self._X):
+                    # X changes little from one Jacobian to the next: the last X is the
+                    # Krylov solver's start. Measured on the C4 sample (4 clusters, 42.5 k
+                    # dofs, λ 1 → 1.2): 1497 against 2751 FGMRES iterations, 93 against
+                    # 141 s, the same stress to 1e-15
+                    reason = self.linear.solve(Bc, Xc, guess=True)
+                    self.krylov_iterations += ksp.getIterationNumber()
+                    if reason <= 0:
+                        return False
+                self._S = self._cavity_schur()
             rhs = self.g - np.array([Bc.dot(self.dw) for Bc in self._B])
             try:
                 dP = np.linalg.solve(self._S, rhs)
@@ -959,7 +959,8 @@ class Mechanics:
                     break
                 alpha *= 0.5
             interior = interior - alpha * step
-            refactor = alpha < 1.0 or not self.keep_factors(r, r_old, tol, self.EXT_MAX_IT - k - 1)
+            refactor = alpha < 1.0 or not self.keep_factors(r, r_old, tol,
+                                                             self.EXT_MAX_IT - k - 1)
         return False
 
     # ------------------------------------------------------------------------------ diagnostics

@@ -28,6 +28,27 @@ def chain():
     mech.destroy()
 
 
+def _unloaded(mech) -> None:
+    """Back to the reference state, with no factors carried over from earlier tests."""
+    mech.w_prev.x.array[:] = 0.0
+    mech.P_prev[:] = 0.0
+    mech._tangent_warm = False
+    mech.restore()  # (forgets the extension's factors too)
+
+
+def _counting(monkeypatch, name: str) -> dict:
+    """Count the calls of ``Mechanics.<name>`` in ``calls["n"]``."""
+    calls = {"n": 0}
+    orig = getattr(Mechanics, name)
+
+    def counted(self):
+        calls["n"] += 1
+        return orig(self)
+
+    monkeypatch.setattr(Mechanics, name, counted)
+    return calls
+
+
 def test_mechanics_residual_ignores_lm_interior(chain):
     """The staging rests on this: the cavity volumes and the elastomer residual depend on the
     LM boundary only (cof F written without division, J cubic integrated exactly), so moving
@@ -79,19 +100,9 @@ def test_reused_extension_tangent_gives_the_same_extension(chain, monkeypatch):
     monkeypatch.setattr(Mechanics, "keep_factors",
                         staticmethod(lambda r, r_old, target, its_left: r <= 0.05 * r_old))
     interiors, factorisations = [], []
-    calls = {"n": 0}
-    orig = Mechanics._ext_jacobian
-
-    def counted(self):
-        calls["n"] += 1
-        return orig(self)
-
-    monkeypatch.setattr(Mechanics, "_ext_jacobian", counted)
+    calls = _counting(monkeypatch, "_ext_jacobian")
     for fresh in (True, False):
-        mech.w_prev.x.array[:] = 0.0
-        mech.P_prev[:] = 0.0
-        mech.restore()
-        mech._ext_warm = False
+        _unloaded(mech)
         history = [1.0]
         advance(mech, 1.0, 1.15, history, min_increment=1e-4, max_cutbacks=8)
         calls["n"] = 0
@@ -113,20 +124,10 @@ def test_next_level_starts_on_the_stability_checks_factors(chain, monkeypatch):
     converges to the state a cold start (fresh Jacobian at the predictor) reaches, to the
     Newton tolerance."""
     _, mech = chain
-    calls = {"n": 0}
-    orig = Mechanics._assemble_jacobian
-
-    def counted(self):
-        calls["n"] += 1
-        return orig(self)
-
-    monkeypatch.setattr(Mechanics, "_assemble_jacobian", counted)
+    calls = _counting(monkeypatch, "_assemble_jacobian")
     states, reactions, jacobians = [], [], []
     for warm in (False, True):
-        mech.w_prev.x.array[:] = 0.0
-        mech.P_prev[:] = 0.0
-        mech.restore()
-        mech._tangent_warm = False
+        _unloaded(mech)
         history = [1.0]
         advance(mech, 1.0, 1.15, history, min_increment=1e-4, max_cutbacks=8)
         if warm:
@@ -152,9 +153,7 @@ def test_accepted_state_has_a_converged_extension(chain):
     """After a load step the extension is at its stationary point (residual on the LM-only
     rows at the Newton tolerance) and the LM mesh is not folded."""
     _, mech = chain
-    mech.w_prev.x.array[:] = 0.0
-    mech.P_prev[:] = 0.0
-    mech.restore()
+    _unloaded(mech)
     advance(mech, 1.0, 1.2, [1.0], min_increment=1e-4, max_cutbacks=8)
     r_ext = mech._norm(mech._ext_residual())
     assert r_ext < 1e-8
