@@ -84,8 +84,11 @@ def table(results: dict[str, object]) -> str:
                                         for r in results.values()]))
     rows.append(("cut-backs (total)", *[str(sum(s.cutbacks for s in r.steps))
                                         for r in results.values()]))
+    rows.append(("electrostatics solver", *[r.solver_options.get("electrostatics", "")
+                                            for r in results.values()]))
     rows.append(("CG its / step", *[" ".join(str(s.electro_iterations) for s in r.steps)
-                                    for r in results.values()]))
+                                    if r.solver_options.get("electrostatics") == "cg+boomeramg"
+                                    else "–" for r in results.values()]))
     for key in STAGES:
         rows.append((f"t {key} [s]", *[f"{r.timings.get(key, 0.0):.2f}" for r in results.values()]))
     other = [r.timings["total"] - sum(v for k, v in r.timings.items() if k != "total")
@@ -96,7 +99,7 @@ def table(results: dict[str, object]) -> str:
         for r in results.values()]))
     rows.append(("peak memory [MB]", *[f"{r.memory_peak_mb:.0f}" for r in results.values()]))
     rows.append(("Ω0 [ohm]", *[f"{r.omega0:.6g}" for r in results.values()]))
-    rows.append(("G", *[f"{r.gauge_factor:.5f}" for r in results.values()]))
+    rows.append(("G", *[f"{r.gauge_factor:.10f}" for r in results.values()]))
     rows.append((f"ΔΩ/Ω0 at λ = {first.lambda_max:g}",
                  *[f"{r.dR_at_lambda_max:.5f}" for r in results.values()]))
     header = ("", *labels)

@@ -178,7 +178,7 @@ def solve_scene(spec: SceneSpec, scene, comm: MPI.Comm = MPI.COMM_WORLD, progres
                 + ("; with the necks held by the pre-load, material.capillary_reference: "
                    "relaxed lets them reshape" if mat.capillary_reference == "preloaded" else ""))
     es = Electrostatics(ms, mech, degree=sol.electro_degree, rtol=sol.electro_rtol,
-                        timings=timings, terminals=scene.terminals)
+                        timings=timings, terminals=scene.terminals, solver=sol.electrostatics)
     dual = None
     if spec.outputs.resistance_bounds:
         from .physics.dual import DualBound
@@ -283,8 +283,11 @@ def solve_scene(spec: SceneSpec, scene, comm: MPI.Comm = MPI.COMM_WORLD, progres
     versions = compat.versions()
     versions.update({"gmsh": ms.gmsh_version, "lmee_hpc": __version__})
     solver_options = dict(mech.solver_options) if mech else {"mechanics": "skipped (λ_max = 1)"}
-    solver_options.update({"electrostatics": "cg+boomeramg", "electro_degree": sol.electro_degree,
-                           "electro_rtol": sol.electro_rtol})
+    solver_options.update({"electrostatics": ("mumps cholesky" if es.solver == "direct"
+                                              else "cg+boomeramg"),
+                           "electro_degree": sol.electro_degree})
+    if es.solver == "iterative":
+        solver_options["electro_rtol"] = sol.electro_rtol
     bounds = {}
     if dual is not None:
         solver_options["dual"] = f"RT{dual.degree} × DG{dual.degree - 1}, mumps ldlt"

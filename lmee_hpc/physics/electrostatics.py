@@ -9,7 +9,10 @@ minimises the energy over a subspace, so the computed conductance is an upper bo
 Ω̂_h ≤ Ω̂ (the error is of the order of the energy error, O(h^{2p}) for smooth fields).
 
 The potential lives on a submesh of the liquid-metal cells only (the elastomer's dofs would be
-dead weight). CG + BoomerAMG.
+dead weight). The linear solver is MUMPS Cholesky up to :data:`AUTO_ITERATIVE_DOFS` potential
+dofs and CG + BoomerAMG above (``solver="auto"``); either can be asked for. At the reference
+chain's 9.5 k dofs a factorisation and solve take 0.025 s against 0.17 s for the AMG set-up and
+12 CG iterations; bench/electrostatics_solver.py measures the crossover.
 """
 
 from __future__ import annotations
@@ -28,6 +31,12 @@ from .. import compat
 from ..errors import ElementInverted, LinearSolverFailed
 from .dofs import assemble, global_min
 from .kinematics import deformation_gradient, pulled_back_conductivity
+
+#: "auto" solves with CG + BoomerAMG above this many potential dofs, with MUMPS Cholesky below
+#: (bench/electrostatics_solver.py, one core: the direct solve is 3.5–4× faster up to 110 k dofs
+#: and 2.5× at 190 k; beyond, its fill, growing like N^(4/3), is what limits it)
+AUTO_ITERATIVE_DOFS = 200_000
+SOLVERS = ("auto", "direct", "iterative")
 
 
 def _half_droplet(centre, radius, normal):
@@ -53,7 +62,9 @@ class Electrostatics:
         u: the parent-mesh displacement Function space holder — a :class:`Mechanics` instance or
             None for the undeformed body (then no mechanics coefficient is compiled in).
         degree: Lagrange degree of φ.
-        rtol: CG relative tolerance.
+        rtol: CG relative tolerance (iterative solver only).
+        solver: "auto", "direct" (MUMPS Cholesky) or "iterative" (CG + BoomerAMG); "auto" is
+            direct up to :data:`AUTO_ITERATIVE_DOFS` potential dofs.
         timings: dict to which stage times are added (seconds).
         terminals: () for the end faces; else two terminals (φ = 0, φ = 1) of
             :attr:`lmee_hpc.geometry.scene.Scene.terminals` ("face" or (centre, radius,
@@ -62,7 +73,9 @@ class Electrostatics:
     """
 
     def __init__(self, ms, mech=None, degree: int = 2, rtol: float = 1e-10,
-                 timings: dict | None = None, terminals: tuple = ()):
+                 timings: dict | None = None, terminals: tuple = (), solver: str = "auto"):
+        if solver not in SOLVERS:
+            raise ValueError(f"solver.electrostatics must be one of {SOLVERS}, got {solver!r}")
         self.ms = ms
         self.mech = mech
         self.timings = timings if timings is not None else {}
@@ -114,18 +127,28 @@ class Electrostatics:
                     for v, d in zip((0.0, 1.0), dofs)]
         self.A = fem.petsc.create_matrix(self.a)
         self.b = fem.petsc.create_vector(self.L)
+        if solver == "auto":
+            solver = "iterative" if self.dofs > AUTO_ITERATIVE_DOFS else "direct"
+        self.solver = solver
         ksp = PETSc.KSP().create(self.comm)
         ksp.setOperators(self.A)
-        ksp.setType("cg")
-        ksp.getPC().setType("hypre")
-        ksp.getPC().setHYPREType("boomeramg")
-        ksp.setTolerances(rtol=rtol, atol=1e-50, max_it=2000)
-        # CG needs a symmetric preconditioner: symmetric hybrid Gauss–Seidel smoothing.
-        prefix = f"lmee_es{id(self)}_"
-        ksp.setOptionsPrefix(prefix)
-        opts = PETSc.Options()
-        opts[f"{prefix}pc_hypre_boomeramg_relax_type_all"] = "symmetric-SOR/Jacobi"
-        ksp.setFromOptions()
+        if solver == "direct":
+            # the stiffness is symmetric positive definite (J > 0 is checked before each solve)
+            self.A.setOption(PETSc.Mat.Option.SPD, True)
+            ksp.setType("preonly")
+            ksp.getPC().setType("cholesky")
+            ksp.getPC().setFactorSolverType("mumps")
+        else:
+            ksp.setType("cg")
+            ksp.getPC().setType("hypre")
+            ksp.getPC().setHYPREType("boomeramg")
+            ksp.setTolerances(rtol=rtol, atol=1e-50, max_it=2000)
+            # CG needs a symmetric preconditioner: symmetric hybrid Gauss–Seidel smoothing.
+            prefix = f"lmee_es{id(self)}_"
+            ksp.setOptionsPrefix(prefix)
+            opts = PETSc.Options()
+            opts[f"{prefix}pc_hypre_boomeramg_relax_type_all"] = "symmetric-SOR/Jacobi"
+            ksp.setFromOptions()
         self.ksp = ksp
         self.fallbacks = 0
         self.iterations = 0
@@ -201,15 +224,20 @@ class Electrostatics:
         b.ghostUpdate(addv=PETSc.InsertMode.ADD, mode=PETSc.ScatterMode.REVERSE)
         fem.petsc.set_bc(b, self.bcs)
         x = compat.petsc_vec(self.phi)
-        self.ksp.solve(b, x)
-        reason = self.ksp.getConvergedReason()
+        try:
+            self.ksp.solve(b, x)
+            reason = self.ksp.getConvergedReason()
+        except PETSc.Error:  # a failed Cholesky factorisation raises
+            reason = -1
         self.iterations = self.ksp.getIterationNumber()
         if reason <= 0:
             # Strongly anisotropic pulled-back conductivity (thin, stretched necks) can defeat
-            # AMG; the LM problem is small, so fall back to a direct solve rather than fail.
+            # AMG, and a nearly singular stiffness a Cholesky factorisation: fall back to MUMPS
+            # LU rather than fail.
             reason = self._direct_solve(b, x)
             if reason <= 0:
-                raise LinearSolverFailed(f"electrostatic solve failed: CG + BoomerAMG and MUMPS "
+                first = "MUMPS Cholesky" if self.solver == "direct" else "CG + BoomerAMG"
+                raise LinearSolverFailed(f"electrostatic solve failed: {first}, then MUMPS LU "
                                          f"(PETSc reason {reason})")
         self.phi.x.scatter_forward()
         power = assemble(self.comm, self.energy)

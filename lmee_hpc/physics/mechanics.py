@@ -70,6 +70,7 @@ from .. import compat
 from ..mesh import tags as T
 from . import capillarity as cap_forms
 from . import linear
+from .anderson import Anderson
 from .dofs import assemble, facets, global_max, global_min, touched_dofs
 from .kinematics import deformation_gradient, isochoric_neo_hookean
 
@@ -128,6 +129,10 @@ class Mechanics:
     #: residual cut per iteration of Newton on fresh factors, for the cost comparison (measured
     #: 10⁻³–10⁻² on the reference chain)
     FRESH_RATE = 1e-2
+    #: quadrature degree of the cavity terms (volume, its gradient and Hessian: exact at 3)
+    VOLUME_QUADRATURE = 3
+    #: differences kept by the Anderson acceleration of iterations on kept factors (0: none)
+    ANDERSON_DEPTH = 5
     #: backtracking halvings of a Newton correction that raises the residual
     LINE_SEARCH_HALVINGS = 4
     #: an attempt is abandoned as stalled if after STALL_IT iterations ‖r‖ > STALL_RATIO·‖r₀‖
@@ -201,12 +206,17 @@ class Mechanics:
             # cof F = J F⁻ᵀ written without the division, so that a folded extension (J = 0 at
             # a point) cannot put a NaN into the elastomer rows
             dVdu = ufl.inner(ufl.cofac(F), ufl.grad(v))
+            # J of the P2 map is a cubic, cof F a quadratic and ∂cof F/∂F linear in ∇u: the
+            # volume, its gradient and its Hessian are cubics per cell, integrated exactly at
+            # degree 3 (11 → 6 points; the Jacobian's LM cells are 8 % cheaper)
+            dx3 = ufl.Measure("dx", domain=mesh, subdomain_data=ms.cell_tags,
+                              metadata={"quadrature_degree": self.VOLUME_QUADRATURE})
             for tag in ms.lm_clusters:
                 Pc = fem.Constant(mesh, compat.ScalarType(0.0))
                 self._P_const.append(Pc)
-                R = R - Pc * dVdu * dx(tag)
-                self._dV_forms.append(fem.form(dVdu * dx(tag)))
-                self._V_forms.append(fem.form(J * dx(tag)))
+                R = R - Pc * dVdu * dx3(tag)
+                self._dV_forms.append(fem.form(dVdu * dx3(tag)))
+                self._V_forms.append(fem.form(J * dx3(tag)))
             # Mesh-motion extension of the LM interior: a compressible neo-Hookean energy
             # ½(tr C − 3) − ln J + ½κ ln²J, whose −ln J barrier keeps the extension invertible
             # where a harmonic one folds (at the re-entrant neck creases under large stretch).
@@ -292,8 +302,12 @@ class Mechanics:
         #: by :meth:`negative_modes`; the next :meth:`newton` starts on them
         self._tangent_warm = False
         self.extension_iterations = 0  # Newton iterations of the LM extension, cumulative
+        self.ext_tolerance = None  # residual tolerance of the extension's last try
+        #: Anderson acceleration of the iterations on kept factors (direct solver)
+        self._anderson = Anderson(self.comm, self.ANDERSON_DEPTH, shared=len(self.P) * self.cavity)
         if self.cavity:
             self._ext_solver = linear.extension_solver(self.comm, options_prefix + "ext_", kind)
+            self._anderson_ext = Anderson(self.comm, self.ANDERSON_DEPTH)
         self.solver_options = {**self.linear.options, "quadrature_degree": quadrature_degree,
                                "newton_rtol": rtol, "newton_atol": atol, "newton_max_it": max_it,
                                "lm_model": self.model}
@@ -575,6 +589,25 @@ class Mechanics:
         if self.cavity:
             self.P += fraction * self._dP
 
+    def _accelerate(self) -> None:
+        """Replace the correction just taken, f = −(dw, dP) from the factors in hand, by
+        Anderson's combination of it with the earlier ones on the same factors (see
+        :mod:`.anderson`); dw and dP become the step actually taken, so that
+        :meth:`_step_back` undoes it."""
+        n = self.dw.getLocalSize()
+        x = compat.petsc_vec(self.w)
+        dw = self.dw.array
+        dP = self._dP if self.cavity else np.zeros(0)
+        z = np.concatenate([x.array[:n] + dw, self.P + dP if self.cavity else dP])
+        f = -np.concatenate([dw, dP])
+        s = self._anderson.step(z, f)
+        x.array[:n] = z[:n] + s[:n]
+        self.w.x.scatter_forward()
+        self.dw.array[:] = -s[:n]
+        if self.cavity:
+            self.P[:] = z[n:] + s[n:]
+            self._dP = -s[n:]
+
     @classmethod
     def stalled(cls, trace: list[float]) -> bool:
         """Whether an attempt with residual norms ``trace`` (r₀, then one per iteration) is on a
@@ -624,6 +657,7 @@ class Mechanics:
         refactor = not self._tangent_warm
         self._tangent_warm = False
         self.factorisations = 0
+        self._anderson.reset()
         target = max(self.rtol * r0, self.atol)
         for it in range(1, self.max_it + 1):
             if refactor:
@@ -640,6 +674,10 @@ class Mechanics:
                 self.factorisations += 1
             if not self._solve_update():
                 return failed(it, r, "linear_solver")
+            if self.linear.kind == "direct" and self.ANDERSON_DEPTH:
+                if refactor:
+                    self._anderson.reset()
+                self._accelerate()
             t0 = time.perf_counter()
             r_old, r = r, self._assemble_residual()
             if not refactor and not (np.isfinite(r) and r < r_old):
@@ -826,6 +864,12 @@ class Mechanics:
     EXT_MIN_FRACTION = 1.0 / 64
     #: Newton iterations of one extension try
     EXT_MAX_IT = 25
+    #: relative tolerance of an extension try, on ‖K_iΓ Δ_Γ‖ (the load of the boundary's
+    #: motion). The map carries no mechanics, and the resistance of the deformed LM depends on
+    #: its interior only through the discretisation: on the reference curve 1e-6 instead of
+    #: the mechanics' 1e-9 moves G by 1.9e-8 and ΔΩ/Ω0(2) by 7e-9 (relative; the discretisation
+    #: error is ~1e-3) and saves 1.3 s of 20
+    EXT_RTOL = 1e-6
 
     def _ext_residual(self) -> np.ndarray:
         """Extension residual on the owned LM-only rows (NaN where the map has folded)."""
@@ -935,10 +979,11 @@ class Mechanics:
             return False
         interior = done[rows] - step
         self._set_state(trial, interior)
-        tol = max(self.atol, self.rtol * self._norm(coupling))
+        tol = self.ext_tolerance = max(self.atol, self.EXT_RTOL * self._norm(coupling))
         r_vec = self._ext_residual()
         r = self._norm(r_vec)
         refactor = False  # the first correction reuses the predictor's factors (chord step)
+        self._anderson_ext.reset()
         for k in range(self.EXT_MAX_IT):
             if not np.isfinite(r):
                 return False
@@ -946,10 +991,12 @@ class Mechanics:
                 return True
             if refactor:
                 self._ext_jacobian()
+                self._anderson_ext.reset()
             step = self._ext_solve(r_vec)
             self.extension_iterations += 1
             if step is None:
                 return False
+            step = -self._anderson_ext.step(interior, -step)
             r_old, alpha = r, 1.0
             for _ in range(self.LINE_SEARCH_HALVINGS + 2):
                 self._set_state(trial, interior - alpha * step)

@@ -401,7 +401,12 @@ class SolverOptions(Strict):
                                description="Newton absolute residual tolerance, dimensionless "
                                            "(scaled by μR²)")
     newton_max_it: int = Field(25, ge=1, le=200)
-    electro_rtol: float = Field(1e-10, gt=0, lt=1, description="CG relative tolerance")
+    electrostatics: Literal["auto", "direct", "iterative"] = Field(
+        "auto", description="linear solver of the potential: MUMPS Cholesky ('direct') or CG + "
+                            "BoomerAMG ('iterative'); 'auto' is direct up to 200,000 potential "
+                            "dofs")
+    electro_rtol: float = Field(1e-10, gt=0, lt=1, description="CG relative tolerance "
+                                                               "(iterative electrostatics)")
     electro_degree: int = Field(2, ge=1, le=3, description="Lagrange degree of the potential")
     quadrature_degree: int = Field(4, ge=1, le=12, description="quadrature degree of the "
                                                                "hyperelastic forms")
@@ -420,13 +425,15 @@ class SolverOptions(Strict):
     @model_serializer(mode="wrap")
     def _omit_fem_defaults(self, handler):
         # Left out at their defaults, so the canonical JSON and the id of every finite-element
-        # run is what it was before the network model existed.
+        # run is what it was before the network model and the electrostatics choice existed.
         d = handler(self)
         if isinstance(d, dict):
             if d.get("model") == "fem":
                 d.pop("model")
             if d.get("link_law") == "affine":
                 d.pop("link_law")
+            if d.get("electrostatics") == "auto":
+                d.pop("electrostatics")
         return d
 
 

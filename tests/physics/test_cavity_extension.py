@@ -149,14 +149,50 @@ def test_next_level_starts_on_the_stability_checks_factors(chain, monkeypatch):
     assert jacobians == [1, 0], jacobians
 
 
+@pytest.mark.mpi
+def test_anderson_acceleration_takes_fewer_iterations_to_the_same_state(chain, monkeypatch):
+    """Newton on the stability check's factors, plain and with Anderson acceleration: the
+    accelerated mechanics takes fewer iterations and reaches the same state, to the Newton
+    tolerance, with the same reaction (both stop on the exact residual's tolerance). The
+    accelerated extension needs no more factorisations (its cheap iterations may be more: the
+    cost rule keeps factors that Anderson makes worth keeping)."""
+    _, mech = chain
+    ext_jacobians = _counting(monkeypatch, "_ext_jacobian")
+    states, reactions, its, ext_factors = [], [], [], []
+    for depth in (0, Mechanics.ANDERSON_DEPTH):
+        monkeypatch.setattr(Mechanics, "ANDERSON_DEPTH", depth)
+        _unloaded(mech)
+        history = [1.0]
+        advance(mech, 1.0, 1.15, history, min_increment=1e-4, max_cutbacks=8)
+        assert mech.negative_modes() == 0
+        mech._anderson.depth = mech._anderson_ext.depth = depth
+        ext_jacobians["n"] = 0
+        out = advance(mech, 1.15, 1.3, history, min_increment=1e-4, max_cutbacks=8)
+        its.append(out.newton_iterations)
+        ext_factors.append(ext_jacobians["n"])
+        states.append(mech.w.x.array.copy())
+        reactions.append(mech.reaction())
+    free = np.setdiff1d(np.arange(mech.A.getLocalSize()[0]), mech.ext_rows)
+    scale = mech.comm.allreduce(float(np.max(np.abs(states[0][free]))), op=MPI.MAX)
+    diff = mech.comm.allreduce(float(np.max(np.abs(states[1][free] - states[0][free]))),
+                               op=MPI.MAX)
+    assert diff < 1e-7 * scale, diff / scale
+    assert abs(reactions[1] - reactions[0]) < 1e-7 * abs(reactions[0])
+    assert its[1] < its[0], its
+    assert ext_factors[1] <= ext_factors[0], ext_factors
+
+
 def test_accepted_state_has_a_converged_extension(chain):
-    """After a load step the extension is at its stationary point (residual on the LM-only
-    rows at the Newton tolerance) and the LM mesh is not folded."""
+    """After a load step the extension is at its stationary point and the LM mesh is not
+    folded: the residual on the LM-only rows of the accepted state is within the extension's
+    tolerance, ``EXT_RTOL`` = 1e-6 of the boundary load ‖K_iΓ Δ_Γ‖ of its last try (12.9 on
+    this step), so about 10⁻⁵ against the predictor's residual of 6·10⁻²; nothing after the
+    extension moved the LM interior."""
     _, mech = chain
     _unloaded(mech)
     advance(mech, 1.0, 1.2, [1.0], min_increment=1e-4, max_cutbacks=8)
     r_ext = mech._norm(mech._ext_residual())
-    assert r_ext < 1e-8
+    assert r_ext <= mech.ext_tolerance <= 20 * Mechanics.EXT_RTOL
     assert mech.min_det_f() > 0.5
     assert mech.extension_iterations > 0
 

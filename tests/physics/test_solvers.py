@@ -40,3 +40,34 @@ def test_auto_picks_by_size():
     assert linear.choose("direct", 10 ** 9) == "direct"
     with pytest.raises(ValueError, match="solver.mechanics"):
         linear.choose("gmres", 10)
+
+
+@pytest.mark.mpi
+def test_electrostatics_direct_matches_iterative():
+    """MUMPS Cholesky and CG + BoomerAMG (rtol 1e-10) solve the same potential: Ω0 and ΔΩ/Ω0
+    agree to 1e-8 relative (CG's tolerance on the residual, times the condition of these
+    small systems, leaves the energy within about 1e-10; measured 4e-12 on the reference
+    chain). ``auto`` takes the direct solver at this size."""
+    results = {}
+    for kind in ("auto", "iterative"):
+        s = spec({"family": "linear", "k": 1.7, "n": 1}, lambda_max=1.1, steps=1, h=0.5,
+                 solver={"electrostatics": kind})
+        results[kind] = run_scene(s)
+    d, i = results["auto"], results["iterative"]
+    assert d.solver_options["electrostatics"] == "mumps cholesky"
+    assert "electro_rtol" not in d.solver_options  # a tolerance the direct solve has not
+    assert i.solver_options["electrostatics"] == "cg+boomeramg"
+    assert d.omega0_dimless == pytest.approx(i.omega0_dimless, rel=1e-8)
+    assert d.dR_at_lambda_max == pytest.approx(i.dR_at_lambda_max, rel=1e-8)
+
+
+def test_electrostatics_choice_is_checked_and_left_out_of_the_id_at_its_default():
+    from pydantic import ValidationError
+
+    s = spec({"family": "linear", "k": 1.7, "n": 1})
+    assert "electrostatics" not in s.model_dump(mode="json")["solver"]
+    iterative = spec({"family": "linear", "k": 1.7, "n": 1},
+                     solver={"electrostatics": "iterative"})
+    assert iterative.model_dump(mode="json")["solver"]["electrostatics"] == "iterative"
+    with pytest.raises(ValidationError, match="electrostatics"):
+        spec({"family": "linear", "k": 1.7, "n": 1}, solver={"electrostatics": "lu"})
