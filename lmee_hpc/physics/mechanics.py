@@ -408,6 +408,7 @@ class Mechanics:
                                                 comm=self.comm)
         self._K_ii = None
         self._ext_warm = False  # the factors of K_ii are those of the last accepted extension
+        self._ext_at_done = False  # they are the tangent at the continuation's converged state
         self._ext_full = self.K_ext.createVecRight()  # an increment of the whole state
         self._ext_tmp = self.K_ext.createVecLeft()
         self._B = [fem.petsc.create_vector(f) for f in self._dV_forms]  # ghosted: assembled into
@@ -926,7 +927,9 @@ class Mechanics:
         extension of the accepted state) rather than a new factorisation at the accepted state:
         the two states differ by at most the last Newton correction, and Newton decides
         convergence either way. A try that fails with it is repeated once with a fresh tangent
-        before the fraction is halved. On the reference chain (k = 1.7, n = 4, λ 1 → 2 in 10
+        before the fraction is halved; the shorter try then starts on that tangent at ``done``
+        if the failed try left it (it failed before refactorising: its predictor folded the
+        map), instead of assembling and factorising the same matrix again. On the reference chain (k = 1.7, n = 4, λ 1 → 2 in 10
         steps) this halves the extension's factorisations.
         """
         t0 = time.perf_counter()
@@ -936,6 +939,7 @@ class Mechanics:
         s_done, ds = 0.0, 1.0
         reuse = self._ext_warm
         self._ext_warm = False
+        self._ext_at_done = False  # whether the factors in hand are the tangent at ``done``
         try:
             while s_done < 1.0:
                 s = min(1.0, s_done + ds)
@@ -945,10 +949,14 @@ class Mechanics:
                     s_done = s
                     ds *= 2.0
                     reuse = True  # the last factors are those of a state near the new ``done``
+                    self._ext_at_done = False
                     continue
-                if reuse:  # the same try again, with the tangent at ``done`` itself
-                    reuse = False
+                if reuse and not self._ext_at_done:
+                    reuse = False  # the same try again, with the tangent at ``done`` itself
                     continue
+                # a shorter try from the same ``done``: if its tangent is still in hand (the
+                # failed try never refactorised, e.g. its predictor folded the map), reuse it
+                reuse = self._ext_at_done
                 ds *= 0.5
                 if ds < self.EXT_MIN_FRACTION:
                     self._set_state(target, done[self.ext_rows])
@@ -969,6 +977,7 @@ class Mechanics:
         self._set_state(done)
         if not reuse:  # (reuse is only offered after a try that left factors)
             self._ext_jacobian()
+            self._ext_at_done = True
         delta = trial[:owned] - done[:owned]
         delta[rows] = 0.0
         self._ext_full.array[:] = delta
@@ -991,6 +1000,7 @@ class Mechanics:
                 return True
             if refactor:
                 self._ext_jacobian()
+                self._ext_at_done = False
                 self._anderson_ext.reset()
             step = self._ext_solve(r_vec)
             self.extension_iterations += 1

@@ -149,7 +149,6 @@ def test_next_level_starts_on_the_stability_checks_factors(chain, monkeypatch):
     assert jacobians == [1, 0], jacobians
 
 
-@pytest.mark.mpi
 def test_anderson_acceleration_takes_fewer_iterations_to_the_same_state(chain, monkeypatch):
     """Newton on the stability check's factors, plain and with Anderson acceleration: the
     accelerated mechanics takes fewer iterations and reaches the same state, to the Newton
@@ -180,6 +179,38 @@ def test_anderson_acceleration_takes_fewer_iterations_to_the_same_state(chain, m
     assert abs(reactions[1] - reactions[0]) < 1e-7 * abs(reactions[0])
     assert its[1] < its[0], its
     assert ext_factors[1] <= ext_factors[0], ext_factors
+
+
+def test_shorter_extension_try_starts_on_the_tangent_the_failed_one_left(chain, monkeypatch):
+    """A try whose predictor folds the map (NaN residual, simulated here for the first two
+    residuals of the step) fails before refactorising; the halved try from the same converged
+    state starts on the tangent factorised there, and assembles no new one. The step still
+    converges."""
+    _, mech = chain
+    _unloaded(mech)
+    history = [1.0]
+    advance(mech, 1.0, 1.15, history, min_increment=1e-4, max_cutbacks=8)
+    events = []
+    residual, jacobian = Mechanics._ext_residual, Mechanics._ext_jacobian
+
+    def folded_first(self):
+        r = residual(self)
+        if events.count("nan") < 2:
+            events.append("nan")
+            return np.full_like(r, np.nan)
+        events.append("r")
+        return r
+
+    def counted(self):
+        events.append("J")
+        return jacobian(self)
+
+    monkeypatch.setattr(Mechanics, "_ext_residual", folded_first)
+    monkeypatch.setattr(Mechanics, "_ext_jacobian", counted)
+    advance(mech, 1.15, 1.3, history, min_increment=1e-4, max_cutbacks=8)
+    # warm try fails, the same try on the tangent at done fails, the halved try reuses it
+    assert events[:4] == ["nan", "J", "nan", "r"], events
+    assert history[-1] == pytest.approx(1.3)
 
 
 def test_accepted_state_has_a_converged_extension(chain):
