@@ -929,8 +929,9 @@ class Mechanics:
         convergence either way. A try that fails with it is repeated once with a fresh tangent
         before the fraction is halved; the shorter try then starts on that tangent at ``done``
         if the failed try left it (it failed before refactorising: its predictor folded the
-        map), instead of assembling and factorising the same matrix again. On the reference chain (k = 1.7, n = 4, λ 1 → 2 in 10
-        steps) this halves the extension's factorisations.
+        map), instead of assembling and factorising the same matrix again. On the reference
+        chain (k = 1.7, n = 4, λ 1 → 2 in 10 steps) this halves the extension's
+        factorisations. Its iterations on kept factors are Anderson-accelerated like Newton's.
         """
         t0 = time.perf_counter()
         target = self.w.x.array.copy()
