@@ -763,7 +763,8 @@ class Mechanics:
         the number of constraints, counts the unstable modes. In₋(A) comes free with MUMPS's
         LDLᵀ of A (assembled and factorised here at the current state); the m×m cavity Schur
         complement is formed by m re-solves. Measured on the reference chain (k = 1.7, n = 4,
-        h = 0.3 R): 0 up to λ = 1.600, 1 from λ = 1.625 on, 2 at λ = 1.806, where Newton stalls.
+        h = 0.3 R): 0 up to λ = 1.600, 1 from λ = 1.625 on; Newton stalls at λ = 1.673 (with
+        2 modes at λ = 1.806 on a path where the iterations had carried it further).
         """
         if self.linear.kind != "direct":
             return None
