@@ -115,20 +115,57 @@ class _Live:
     in_pipeline: bool = False
 
 
+#: The watchdog's grace beyond a run's ``solver.timeout_s``, s: the pipeline checks its budget
+#: between load-step attempts, so only a call that does not return gets this far
+WATCHDOG_GRACE_S = 300.0
+
+
+def _budget(claim: queue.Claim) -> float | None:
+    """Wall-time budget of a claimed run: its ``solver.timeout_s`` (None: no limit)."""
+    import json
+
+    from .spec.scene import SolverOptions
+
+    default = SolverOptions.model_fields["timeout_s"].default
+    try:
+        solver = json.loads(claim.scene).get("solver") or {}
+    except (TypeError, ValueError):
+        return default
+    return solver.get("timeout_s", default)
+
+
 class _Heartbeat(threading.Thread):
     """Renews the lease every lease/3 s; sets ``live.lost`` when the attempt is no longer ours.
 
     Beside it runs a lease keeper process (:mod:`lmee_hpc.store.keeper`), which renews the
     lease while a long call into MUMPS, PETSc or DOLFINx holds the interpreter lock and this
     thread cannot run.
+
+    It is also the run's watchdog. The pipeline stops itself with TIMEOUT when its budget
+    (``solver.timeout_s``) runs out between two load-step attempts, but a call that does not
+    return (an OpenCASCADE boolean of many rims was seen to run for hours in gmsh, which
+    releases the interpreter lock, so the lease stayed alive) never gets back to that check.
+    ``WATCHDOG_GRACE_S`` after the budget, this thread fails the attempt with TIMEOUT (final:
+    the same call would hang again) and ends the worker process with ``WATCHDOG_EXIT``, the
+    only way to leave a call in C; the worker's other runs are untouched, and under mpirun the
+    launcher ends the other ranks.
     """
 
-    def __init__(self, store: Store, claim: queue.Claim, live: _Live):
+    #: exit status of a worker ended by the watchdog
+    WATCHDOG_EXIT = 75
+
+    def __init__(self, store: Store, claim: queue.Claim, live: _Live,
+                 exit_process: Callable[[int], None] = os._exit):
         super().__init__(daemon=True, name=f"heartbeat-{claim.run_id[:8]}")
         self.store, self.claim, self.live = store, claim, live
         self.halt = threading.Event()
         self.interval = max(0.05, claim.lease_s / 3.0)
         self.keeper = None
+        budget = _budget(claim)
+        self.deadline = (None if budget is None
+                         else time.monotonic() + budget + WATCHDOG_GRACE_S)
+        self.budget = budget
+        self.exit_process = exit_process
 
     def start(self) -> None:
         super().start()
@@ -150,6 +187,28 @@ class _Heartbeat(threading.Thread):
                             self.claim.run_id[:12])
                 self.live.lost.set()
                 return
+            if self.deadline is not None and time.monotonic() > self.deadline \
+                    and not self.halt.is_set():
+                self._expire()
+                return
+
+    def _expire(self) -> None:
+        """Fail the attempt with TIMEOUT and end the process (see the class docstring)."""
+        message = (f"wall-time budget solver.timeout_s = {self.budget:g} s exhausted inside "
+                   "a call that did not return (meshing, a factorisation or a solve; at "
+                   f"{self._where()}): the worker was stopped; raise solver.timeout_s, or make "
+                   "the scene smaller or coarser")
+        log.error("run %s: %s", self.claim.run_id[:12], message)
+        try:
+            queue.fail(self.store, self.claim, "TIMEOUT", message, retry=False)
+        finally:
+            keeper.stop(self.keeper)
+            self.exit_process(self.WATCHDOG_EXIT)
+
+    def _where(self) -> str:
+        p = self.live.progress
+        return "the start of the run" if p is None or p[0] == 0 else \
+            f"step {p[0] + 1}/{p[1]}, after λ = {p[2]:.6g}"
 
     def stop(self) -> None:
         self.halt.set()
