@@ -409,6 +409,7 @@ class Mechanics:
         self._K_ii = None
         self._ext_warm = False  # the factors of K_ii are those of the last accepted extension
         self._ext_at_done = False  # they are the tangent at the continuation's converged state
+        self._ext_predictor_folded = False  # the last try failed at its predictor step
         self._ext_full = self.K_ext.createVecRight()  # an increment of the whole state
         self._ext_tmp = self.K_ext.createVecLeft()
         self._B = [fem.petsc.create_vector(f) for f in self._dV_forms]  # ghosted: assembled into
@@ -928,9 +929,11 @@ class Mechanics:
         extension of the accepted state) rather than a new factorisation at the accepted state:
         the two states differ by at most the last Newton correction, and Newton decides
         convergence either way. A try that fails with it is repeated once with a fresh tangent
-        before the fraction is halved; the shorter try then starts on that tangent at ``done``
-        if the failed try left it (it failed before refactorising: its predictor folded the
-        map), instead of assembling and factorising the same matrix again. On the reference
+        before the fraction is halved, unless its predictor step already folded the map: that
+        says the boundary's step is too long, not that the tangent is stale (on the sawtooth
+        k = 1.7, θ = 60° at λ 1.9 → 2 a fresh tangent never saved such a try, and cost 1.6 s
+        each time). The shorter try starts on the tangent at ``done`` if the failed try left
+        it (it failed before refactorising), instead of assembling the same matrix again. On the reference
         chain (k = 1.7, n = 4, λ 1 → 2 in 10 steps) this halves the extension's
         factorisations. Its iterations on kept factors are Anderson-accelerated like Newton's.
         """
@@ -953,7 +956,7 @@ class Mechanics:
                     reuse = True  # the last factors are those of a state near the new ``done``
                     self._ext_at_done = False
                     continue
-                if reuse and not self._ext_at_done:
+                if reuse and not self._ext_at_done and not self._ext_predictor_folded:
                     reuse = False  # the same try again, with the tangent at ``done`` itself
                     continue
                 # a shorter try from the same ``done``: if its tangent is still in hand (the
@@ -993,6 +996,7 @@ class Mechanics:
         tol = self.ext_tolerance = max(self.atol, self.EXT_RTOL * self._norm(coupling))
         r_vec = self._ext_residual()
         r = self._norm(r_vec)
+        self._ext_predictor_folded = not np.isfinite(r)
         refactor = False  # the first correction reuses the predictor's factors (chord step)
         self._anderson_ext.reset()
         for k in range(self.EXT_MAX_IT):
@@ -1009,14 +1013,28 @@ class Mechanics:
             if step is None:
                 return False
             step = -self._anderson_ext.step(interior, -step)
-            r_old, alpha = r, 1.0
-            for _ in range(self.LINE_SEARCH_HALVINGS + 2):
+            r_old, r_vec_old, alpha = r, r_vec, 1.0
+            halvings = self.LINE_SEARCH_HALVINGS + 2
+            for h in range(halvings + 1):
                 self._set_state(trial, interior - alpha * step)
                 r_vec = self._ext_residual()
                 r = self._norm(r_vec)
                 if np.isfinite(r) and r < r_old:
                     break
-                alpha *= 0.5
+                if h < halvings:
+                    alpha *= 0.5
+            else:
+                # No length of this correction lowers the residual. On a tangent assembled at
+                # this iterate the Newton direction is one of descent for ‖r‖, so the try is
+                # beyond Newton's reach: fail it, and the continuation halves the fraction
+                # (iterating on, as before, let failing tries run all EXT_MAX_IT iterations
+                # with residuals rising tenfold, 35 s each on the k = 1.7, θ = 60° sawtooth).
+                # On older factors: stay, and take the correction again on a fresh tangent.
+                if refactor:
+                    return False
+                self._set_state(trial, interior)
+                r, r_vec, refactor = r_old, r_vec_old, True
+                continue
             interior = interior - alpha * step
             refactor = alpha < 1.0 or not self.keep_factors(r, r_old, tol,
                                                              self.EXT_MAX_IT - k - 1)

@@ -181,17 +181,19 @@ def test_anderson_acceleration_takes_fewer_iterations_to_the_same_state(chain, m
     assert ext_factors[1] <= ext_factors[0], ext_factors
 
 
-def test_shorter_extension_try_starts_on_the_tangent_the_failed_one_left(chain, monkeypatch):
+def test_a_folding_predictor_halves_the_try_and_the_next_reuses_its_tangent(chain, monkeypatch):
     """A try whose predictor folds the map (NaN residual, simulated here for the first two
-    residuals of the step) fails before refactorising; the halved try from the same converged
-    state starts on the tangent factorised there, and assembles no new one. The step still
-    converges."""
+    residuals of the step) is too long, not on a stale tangent: the fraction is halved at once
+    rather than the same try repeated on a fresh tangent. A halved try that fails that way
+    before refactorising leaves the tangent at the same converged state, and the next one
+    starts on it. The step still converges."""
     _, mech = chain
     _unloaded(mech)
     history = [1.0]
     advance(mech, 1.0, 1.15, history, min_increment=1e-4, max_cutbacks=8)
-    events = []
+    events, tries = [], []
     residual, jacobian = Mechanics._ext_residual, Mechanics._ext_jacobian
+    extend_to = Mechanics._extend_to
 
     def folded_first(self):
         r = residual(self)
@@ -205,12 +207,53 @@ def test_shorter_extension_try_starts_on_the_tangent_the_failed_one_left(chain, 
         events.append("J")
         return jacobian(self)
 
+    def recorded(self, done, trial, reuse=False):
+        tries.append((reuse, mech._norm((trial - done)[: len(mech._ext_full.array)])))
+        return extend_to(self, done, trial, reuse)
+
     monkeypatch.setattr(Mechanics, "_ext_residual", folded_first)
     monkeypatch.setattr(Mechanics, "_ext_jacobian", counted)
+    monkeypatch.setattr(Mechanics, "_extend_to", recorded)
     advance(mech, 1.15, 1.3, history, min_increment=1e-4, max_cutbacks=8)
-    # warm try fails, the same try on the tangent at done fails, the halved try reuses it
+    # warm try folds; the halved try, on a fresh tangent, folds too; the quarter try reuses it
     assert events[:4] == ["nan", "J", "nan", "r"], events
+    (r0, d0), (r1, d1), (r2, d2) = tries[:3]
+    assert (r0, r1, r2) == (True, False, True)
+    assert d1 == pytest.approx(d0 / 2, rel=1e-9) and d2 == pytest.approx(d0 / 4, rel=1e-9)
     assert history[-1] == pytest.approx(1.3)
+
+
+def test_a_try_whose_fresh_newton_direction_cannot_lower_the_residual_fails_at_once(
+        chain, monkeypatch):
+    """A residual that no step length lowers (simulated: every evaluation scaled up, by 10³
+    and a little more than the last one): on the predictor's factors the try stays and refactorises; on the
+    fresh tangent it fails at once, after two tangents and two line searches, instead of
+    running all EXT_MAX_IT iterations with rising residuals."""
+    _, mech = chain
+    _unloaded(mech)
+    history = [1.0]
+    advance(mech, 1.0, 1.15, history, min_increment=1e-4, max_cutbacks=8)
+    done = mech.w.x.array.copy()
+    advance(mech, 1.15, 1.3, history, min_increment=1e-4, max_cutbacks=8)
+    trial = mech.w.x.array.copy()
+    calls = {"r": 0, "J": 0}
+    residual, jacobian = Mechanics._ext_residual, Mechanics._ext_jacobian
+
+    def rising(self):
+        calls["r"] += 1
+        return residual(self) * 1e3 * (1.0 + 0.1 * calls["r"])
+
+    def counted(self):
+        calls["J"] += 1
+        return jacobian(self)
+
+    monkeypatch.setattr(Mechanics, "_ext_residual", rising)
+    monkeypatch.setattr(Mechanics, "_ext_jacobian", counted)
+    assert mech._extend_to(done, trial, reuse=False) is False
+    searches = Mechanics.LINE_SEARCH_HALVINGS + 3  # evaluations of one failed line search
+    assert calls["J"] == 2
+    assert calls["r"] == 1 + 2 * searches
+    mech._set_state(trial)
 
 
 def test_accepted_state_has_a_converged_extension(chain):
