@@ -932,8 +932,9 @@ class Mechanics:
         before the fraction is halved, unless its predictor step already folded the map: that
         says the boundary's step is too long, not that the tangent is stale (on the sawtooth
         k = 1.7, θ = 60° at λ 1.9 → 2 a fresh tangent never saved such a try, and cost 1.6 s
-        each time). The shorter try starts on the tangent at ``done`` if the failed try left
-        it (it failed before refactorising), instead of assembling the same matrix again. On the reference
+        each time). The shorter try starts on the factors in hand if they are the tangent at
+        ``done`` (the failed try never refactorised) or if the failed try's predictor only went
+        too far, instead of assembling a tangent again. On the reference
         chain (k = 1.7, n = 4, λ 1 → 2 in 10 steps) this halves the extension's
         factorisations. Its iterations on kept factors are Anderson-accelerated like Newton's.
         """
@@ -959,9 +960,10 @@ class Mechanics:
                 if reuse and not self._ext_at_done and not self._ext_predictor_folded:
                     reuse = False  # the same try again, with the tangent at ``done`` itself
                     continue
-                # a shorter try from the same ``done``: if its tangent is still in hand (the
-                # failed try never refactorised, e.g. its predictor folded the map), reuse it
-                reuse = self._ext_at_done
+                # a shorter try from the same ``done``, on the factors in hand if they are the
+                # tangent there (the failed try never refactorised), or if they were good
+                # enough for a predictor that only went too far
+                reuse = self._ext_at_done or (reuse and self._ext_predictor_folded)
                 ds *= 0.5
                 if ds < self.EXT_MIN_FRACTION:
                     self._set_state(target, done[self.ext_rows])

@@ -181,12 +181,13 @@ def test_anderson_acceleration_takes_fewer_iterations_to_the_same_state(chain, m
     assert ext_factors[1] <= ext_factors[0], ext_factors
 
 
-def test_a_folding_predictor_halves_the_try_and_the_next_reuses_its_tangent(chain, monkeypatch):
+@pytest.mark.parametrize("warm", [True, False])
+def test_a_folding_predictor_halves_the_try_on_the_same_factors(chain, monkeypatch, warm):
     """A try whose predictor folds the map (NaN residual, simulated here for the first two
-    residuals of the step) is too long, not on a stale tangent: the fraction is halved at once
-    rather than the same try repeated on a fresh tangent. A halved try that fails that way
-    before refactorising leaves the tangent at the same converged state, and the next one
-    starts on it. The step still converges."""
+    residuals of the step) went too far; its tangent is not to blame. The fraction is halved at
+    once, and the halved try starts on the same factors: the last converged extension's
+    (``warm``) or the tangent factorised at the converged state of the continuation (cold
+    start), with no new assembly. The step still converges."""
     _, mech = chain
     _unloaded(mech)
     history = [1.0]
@@ -211,14 +212,20 @@ def test_a_folding_predictor_halves_the_try_and_the_next_reuses_its_tangent(chai
         tries.append((reuse, mech._norm((trial - done)[: len(mech._ext_full.array)])))
         return extend_to(self, done, trial, reuse)
 
+    def cold_newton(self, newton=Mechanics.newton):
+        self._ext_warm = False
+        return newton(self)
+
     monkeypatch.setattr(Mechanics, "_ext_residual", folded_first)
     monkeypatch.setattr(Mechanics, "_ext_jacobian", counted)
     monkeypatch.setattr(Mechanics, "_extend_to", recorded)
+    if not warm:
+        monkeypatch.setattr(Mechanics, "newton", cold_newton)
     advance(mech, 1.15, 1.3, history, min_increment=1e-4, max_cutbacks=8)
-    # warm try folds; the halved try, on a fresh tangent, folds too; the quarter try reuses it
-    assert events[:4] == ["nan", "J", "nan", "r"], events
+    start = [] if warm else ["J"]
+    assert events[:len(start) + 3] == start + ["nan", "nan", "r"], events
     (r0, d0), (r1, d1), (r2, d2) = tries[:3]
-    assert (r0, r1, r2) == (True, False, True)
+    assert (r0, r1, r2) == (warm, True, True)
     assert d1 == pytest.approx(d0 / 2, rel=1e-9) and d2 == pytest.approx(d0 / 4, rel=1e-9)
     assert history[-1] == pytest.approx(1.3)
 
