@@ -143,12 +143,12 @@ class _Heartbeat(threading.Thread):
 
     It is also the run's watchdog. The pipeline stops itself with TIMEOUT when its budget
     (``solver.timeout_s``) runs out between two load-step attempts, but a call that does not
-    return (an OpenCASCADE boolean of many rims was seen to run for hours in gmsh, which
-    releases the interpreter lock, so the lease stayed alive) never gets back to that check.
-    ``WATCHDOG_GRACE_S`` after the budget, this thread fails the attempt with TIMEOUT (final:
-    the same call would hang again) and ends the worker process with ``WATCHDOG_EXIT``, the
-    only way to leave a call in C; the worker's other runs are untouched, and under mpirun the
-    launcher ends the other ranks.
+    return (an OpenCASCADE boolean of 35 rims in gmsh was seen still running after 17
+    minutes and 6.5 GB; gmsh releases the interpreter lock, so the lease stayed alive) never
+    gets back to that check. ``WATCHDOG_GRACE_S`` after the budget, this thread fails the
+    attempt with TIMEOUT (final: the same call would hang again) and ends the worker process
+    with ``WATCHDOG_EXIT``, the only way to leave a call in C. The other runs stay in the
+    queue for other workers; under mpirun the launcher ends the other ranks.
     """
 
     #: exit status of a worker ended by the watchdog
