@@ -49,6 +49,15 @@ def _counting(monkeypatch, name: str) -> dict:
     return calls
 
 
+def _mechanics_difference(mech, a, b) -> tuple[float, float]:
+    """Max |b − a| and max |a| over the mechanics rows of two states (the LM-only rows,
+    which carry only the extension, left out), over all ranks."""
+    free = np.setdiff1d(np.arange(mech.A.getLocalSize()[0]), mech.ext_rows)
+    scale = mech.comm.allreduce(float(np.max(np.abs(a[free]))), op=MPI.MAX)
+    diff = mech.comm.allreduce(float(np.max(np.abs(b[free] - a[free]))), op=MPI.MAX)
+    return diff, scale
+
+
 def test_mechanics_residual_ignores_lm_interior(chain):
     """The staging rests on this: the cavity volumes and the elastomer residual depend on the
     LM boundary only (cof F written without division, J cubic integrated exactly), so moving
@@ -138,10 +147,7 @@ def test_next_level_starts_on_the_stability_checks_factors(chain, monkeypatch):
         jacobians.append(calls["n"])
         states.append(mech.w.x.array.copy())
         reactions.append(mech.reaction())
-    free = np.setdiff1d(np.arange(mech.A.getLocalSize()[0]), mech.ext_rows)
-    scale = mech.comm.allreduce(float(np.max(np.abs(states[0][free]))), op=MPI.MAX)
-    diff = mech.comm.allreduce(float(np.max(np.abs(states[1][free] - states[0][free]))),
-                               op=MPI.MAX)
+    diff, scale = _mechanics_difference(mech, states[0], states[1])
     assert scale > 1e-2
     # both converged to rtol 1e-9 of the first residual: states agree far below 1e-7
     assert diff < 1e-7 * scale, diff / scale
@@ -171,10 +177,7 @@ def test_anderson_acceleration_takes_fewer_iterations_to_the_same_state(chain, m
         ext_factors.append(ext_jacobians["n"])
         states.append(mech.w.x.array.copy())
         reactions.append(mech.reaction())
-    free = np.setdiff1d(np.arange(mech.A.getLocalSize()[0]), mech.ext_rows)
-    scale = mech.comm.allreduce(float(np.max(np.abs(states[0][free]))), op=MPI.MAX)
-    diff = mech.comm.allreduce(float(np.max(np.abs(states[1][free] - states[0][free]))),
-                               op=MPI.MAX)
+    diff, scale = _mechanics_difference(mech, states[0], states[1])
     assert diff < 1e-7 * scale, diff / scale
     assert abs(reactions[1] - reactions[0]) < 1e-7 * abs(reactions[0])
     assert its[1] < its[0], its
