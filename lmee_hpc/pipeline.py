@@ -192,6 +192,11 @@ def solve_scene(spec: SceneSpec, scene, comm: MPI.Comm = MPI.COMM_WORLD, progres
         recorder = FieldRecorder(ms, es, mech)
         recorder.record(1.0)
         timings["io"] = timings.get("io", 0.0) + time.perf_counter() - t0
+    if mech is not None and mech.cavity:
+        # (after the capillary reference state: its λ = 1 state is extended as always)
+        mech.lm_remesh = (sol.lm_remesh and not scene.terminals and dual is None
+                          and recorder is None)
+    remeshed, switch = None, None
     steps: list[StepRecord] = []
     lams = [1.0 + (ld.lambda_max - 1.0) * i / ld.steps for i in range(1, ld.steps + 1)]
     history = [1.0]
@@ -232,7 +237,24 @@ def solve_scene(spec: SceneSpec, scene, comm: MPI.Comm = MPI.COMM_WORLD, progres
                         "mode(s) of the constrained tangent stiffness, first seen at this "
                         "reported step): states from here on are equilibria a real sample would "
                         f"leave; the softest mode {mode['where']}")
-            omega_hat = es.resistance() / factor
+            try:
+                if mech.lm_detached and remeshed is None:
+                    remeshed, switch = _start_remesh(es, mech, sol.electro_degree, timings,
+                                                     omega0_hat * factor)
+                    warnings.append(_remesh_warning(switch))
+                if remeshed is None:
+                    omega_hat = es.resistance() / factor
+                else:  # Ω/Ω0 of the remeshed discretisation, carried on the run's Ω0
+                    omega_hat = omega0_hat * remeshed.resistance() / switch["omega0_remeshed"]
+            except ElementInverted as exc:
+                if mech.lm_detached:
+                    exc.context["lam"] = history[-1]
+                    exc.message += (f" (at λ = {lam:.6g}; the extension of the LM mesh "
+                                    f"stopped after λ = {mech.detached_from[0]:.6g})")
+                    if "fold_site" not in exc.context and mech.detached_site is not None:
+                        exc.context["fold_site"] = mech.detached_site  # where it was squeezed
+                    _locate_fold(exc, scene)
+                raise
             omega_up_hat = dual.upper_bound() / factor if dual is not None else None
             lm = mech.lm_state()
             stress_hat = (mech.reaction() - reference["reaction"]) / area
@@ -288,6 +310,9 @@ def solve_scene(spec: SceneSpec, scene, comm: MPI.Comm = MPI.COMM_WORLD, progres
                            "electro_degree": sol.electro_degree})
     if es.solver == "iterative":
         solver_options["electro_rtol"] = sol.electro_rtol
+    if remeshed is not None:
+        switch.update(remeshes=remeshed.remeshes, seconds=timings.get("lm_remesh", 0.0),
+                      dofs=remeshed.dofs, cells=remeshed.cells)
     bounds = {}
     if dual is not None:
         solver_options["dual"] = f"RT{dual.degree} × DG{dual.degree - 1}, mumps ldlt"
@@ -319,6 +344,7 @@ def solve_scene(spec: SceneSpec, scene, comm: MPI.Comm = MPI.COMM_WORLD, progres
                 "max_lm_pressure_spread": max((max(s.lm_pressure_spread, default=0.0)
                                                for s in steps), default=0.0),
                 "electro_direct_fallbacks": es.fallbacks,
+                **({"lm_remesh": switch} if switch is not None else {}),
                 **({"refinement": ms.info["refine"]} if spec.mesh.refine else {}),
                 **({"capillary_reference": {
                     "kind": mat.capillary_reference,
@@ -333,6 +359,48 @@ def solve_scene(spec: SceneSpec, scene, comm: MPI.Comm = MPI.COMM_WORLD, progres
         resistance_bounds=bounds,
         surface_tension=mat.surface_tension, elastocapillary_number=tension,
     )
+
+
+def _start_remesh(es, mech, degree: int, timings: dict, omega0_es: float):
+    """Switch the electrostatics to fresh meshes of the deformed liquid metal (collective).
+
+    Called at the first reported step after the extension of the LM mesh failed
+    (:meth:`~lmee_hpc.physics.mechanics.Mechanics._detach_lm`). The remeshed discretisation
+    solves the reference state too, and later steps report Ω/Ω0 of that discretisation, so the
+    two meshes' different discretisation errors do not enter ΔΩ/Ω0. At the last state with a
+    sound extension both discretisations are solved: the difference of their ΔΩ/Ω0 there is
+    recorded (``dR_difference``) as a measure of what the switch changes."""
+    from .physics.remesh import RemeshedElectrostatics
+
+    remeshed = RemeshedElectrostatics(es, degree=degree, timings=timings)
+    lam_s, state = mech.detached_from
+    current = mech.w.x.array.copy()
+
+    def at(values):
+        mech.w.x.array[:] = values
+        mech.w.x.scatter_forward()
+
+    try:
+        at(state)
+        omega_ext = es.resistance()
+        omega_new = remeshed.resistance()
+        at(np.zeros_like(current))
+        omega0_new = remeshed.resistance()
+    finally:
+        at(current)
+    return remeshed, {
+        "from_lambda": float(lam_s), "omega0_remeshed": float(omega0_new),
+        "omega0_ratio": float(omega0_new / omega0_es),
+        "dR_difference": float(omega_new / omega0_new - omega_ext / omega0_es),
+        "dR_at_switch": float(omega_ext / omega0_es - 1.0)}
+
+
+def _remesh_warning(switch: dict) -> str:
+    return (f"the liquid-metal mesh could not follow its boundary beyond λ = "
+            f"{switch['from_lambda']:.6g} (the mechanics converged): the electrostatics of the "
+            "later steps is solved on fresh meshes of the deformed liquid metal, with its own "
+            f"Ω0; at λ = {switch['from_lambda']:.6g} the two discretisations' ΔΩ/Ω0 differ by "
+            f"{switch['dR_difference']:.2g} (checks.lm_remesh)")
 
 
 def resistance_bounds(omega0: float, omega0_up: float, steps: list[StepRecord]) -> dict:
@@ -424,7 +492,7 @@ def _locate_fold(exc: LmeeError, scene) -> None:
         return
     (i, j), dist = near
     fold["neck"], fold["neck_distance"] = [i, j], float(dist)
-    exc.message += f"; that cell is {dist:.2f} R from the neck circle of droplets {i} and {j}"
+    exc.message += f"; that place is {dist:.2f} R from the neck circle of droplets {i} and {j}"
 
 
 def _locate_mode(mech, scene) -> dict:

@@ -302,6 +302,16 @@ class Mechanics:
         #: by :meth:`negative_modes`; the next :meth:`newton` starts on them
         self._tangent_warm = False
         self.extension_iterations = 0  # Newton iterations of the LM extension, cumulative
+        #: where the extension cannot follow its boundary: detach the LM interior (the
+        #: electrostatics then remeshes the deformed liquid metal, :mod:`.remesh`) instead of
+        #: failing the attempt; set by the caller
+        self.lm_remesh = False
+        self.lm_detached = False
+        self.lam = self.lam_accepted = 1.0
+        #: (λ, state) of the last accepted state whose extension was sound, kept at detaching
+        self.detached_from = None
+        self.detached_site = None
+        self._elastomer_cells = None
         self.ext_tolerance = None  # residual tolerance of the extension's last try
         #: Anderson acceleration of the iterations on kept factors (direct solver)
         self._anderson = Anderson(self.comm, self.ANDERSON_DEPTH, shared=len(self.P) * self.cavity)
@@ -431,6 +441,7 @@ class Mechanics:
 
     # ---------------------------------------------------------------------------------- loading
     def set_stretch(self, lam: float) -> None:
+        self.lam = lam
         self.u_right.x.array[:] = (lam - 1.0) * self.length
 
     def initial_guess(self, lam: float, lam_prev: float, lam_prev2: float | None) -> None:
@@ -493,6 +504,7 @@ class Mechanics:
         return bool(self.comm.allreduce(ok, op=MPI.LAND))
 
     def accept(self) -> None:
+        self.lam_accepted = self.lam
         self.w_prev2.x.array[:] = self.w_prev.x.array
         self.w_prev.x.array[:] = self.w.x.array
         self.P_prev2[:] = self.P_prev
@@ -705,8 +717,10 @@ class Mechanics:
             if self.stalled(trace):
                 return failed(it, r, "stalled")
             if r <= target:
-                if self.cavity and not self.extend():
-                    return failed(it, r, "extension")
+                if self.cavity and not self.lm_detached and not self.extend():
+                    if not self.lm_remesh:
+                        return failed(it, r, "extension")
+                    self._detach_lm()
                 return NewtonOutcome(True, it, r, "converged", trace,
                                      factorisations=self.factorisations)
             if r > 1e6 * max(r0, self.atol):
@@ -865,6 +879,11 @@ class Mechanics:
     # -------------------------------------------------------------------- LM mesh extension
     #: smallest fraction of the boundary increment the extension's continuation may try
     EXT_MIN_FRACTION = 1.0 / 64
+    #: the same where the electrostatics may remesh the deformed liquid metal instead
+    #: (``lm_remesh``): a boundary increment the map cannot follow in eight pieces means cells
+    #: squeezed to det F ~ 10⁻³, whose pull-back is poor anyway, and continuing cost the
+    #: rectangular family job (k = 1.7, m = p = 2) 132 tries and ~10 min between λ = 1.6 and 1.64
+    EXT_MIN_FRACTION_REMESH = 1.0 / 8
     #: Newton iterations of one extension try
     EXT_MAX_IT = 25
     #: relative tolerance of an extension try, on ‖K_iΓ Δ_Γ‖ (the load of the boundary's
@@ -921,9 +940,10 @@ class Mechanics:
         the tangent predictor δ_i = −K_ii⁻¹ K_iΓ Δ_Γ of the last converged extension, then
         Newton on the extension's stationarity, each correction halved while it folds the map
         (NaN from ln J, J ≤ 0) or raises the residual. A converged try doubles the next
-        fraction, a failed one halves it; below :attr:`EXT_MIN_FRACTION` the LM mesh cannot
-        follow its boundary without folding, and False is returned (state left as it came,
-        the interior at the last try). Iterations are added to ``extension_iterations``.
+        fraction, a failed one halves it; below :attr:`EXT_MIN_FRACTION` (or
+        :attr:`EXT_MIN_FRACTION_REMESH` where the caller can remesh, ``lm_remesh``) the LM mesh
+        cannot follow its boundary without folding, and False is returned (state left as it
+        came, the interior at the last try). Iterations are added to ``extension_iterations``.
 
         The predictor's tangent is the one last factorised (by the previous try, or by the
         extension of the accepted state) rather than a new factorisation at the accepted state:
@@ -965,13 +985,24 @@ class Mechanics:
                 # enough for a predictor that only went too far
                 reuse = self._ext_at_done or (reuse and self._ext_predictor_folded)
                 ds *= 0.5
-                if ds < self.EXT_MIN_FRACTION:
+                if ds < (self.EXT_MIN_FRACTION_REMESH if self.lm_remesh else self.EXT_MIN_FRACTION):
                     self._set_state(target, done[self.ext_rows])
                     return False
             self._ext_warm = True
             return True
         finally:
             self.timings["extension"] = self.timings.get("extension", 0.0) + time.perf_counter() - t0
+
+    def _detach_lm(self) -> None:
+        """Stop extending: from here on the LM-only dofs keep the values of the failed
+        extension and carry nothing. The mechanics does not see them: the cavity volume
+        ∫ J over an LM cluster is a null Lagrangian, integrated exactly, so it and its
+        derivatives depend on the LM boundary only, and the LM-only rows are identity rows of
+        the Jacobian. Their cells are left out of the fold check (:meth:`min_det_f`); the
+        elastomer's cells stay in it."""
+        self.detached_site = self.fold_site()  # where the failed extension squeezed the LM
+        self.lm_detached = True
+        self.detached_from = (self.lam_accepted, self.w_prev.x.array.copy())
 
     def _extend_to(self, done: np.ndarray, trial: np.ndarray, reuse: bool = False) -> bool:
         """One continuation try: boundary from ``done`` (a converged extension) to ``trial``.
@@ -1055,8 +1086,14 @@ class Mechanics:
         """Smallest det F of each owned cell over its check points (see ``detF_expr``)."""
         mesh = self.ms.mesh
         n = mesh.topology.index_map(3).size_local
-        vals = compat.eval_expression(self.detF_expr, mesh, np.arange(n, dtype=np.int32))
-        return np.min(vals.reshape(n, -1), axis=1) if vals.size else np.zeros(0)
+        cells = np.arange(n, dtype=np.int32)
+        if self.lm_detached:  # the LM cells carry a map no longer used (see _detach_lm)
+            if self._elastomer_cells is None:
+                el = self.ms.cell_tags.find(T.ELASTOMER)
+                self._elastomer_cells = el[el < n].astype(np.int32)
+            cells = self._elastomer_cells
+        vals = compat.eval_expression(self.detF_expr, mesh, cells)
+        return np.min(vals.reshape(len(cells), -1), axis=1) if vals.size else np.zeros(0)
 
     def min_det_f(self) -> float:
         """Smallest det F over the cells' check points (see ``detF_expr``), all phases."""

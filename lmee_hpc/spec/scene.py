@@ -408,6 +408,13 @@ class SolverOptions(Strict):
     electro_rtol: float = Field(1e-10, gt=0, lt=1, description="CG relative tolerance "
                                                                "(iterative electrostatics)")
     electro_degree: int = Field(2, ge=1, le=3, description="Lagrange degree of the potential")
+    lm_remesh: bool = Field(
+        True, description="where the liquid-metal mesh cannot follow its boundary at a large "
+                          "stretch (the mechanics converged), solve the electrostatics of that "
+                          "and later steps on a fresh mesh of the deformed liquid metal instead "
+                          "of failing ELEMENT_INVERTED (end-face electrodes, no fields or "
+                          "resistance bounds requested; the record's checks.lm_remesh says "
+                          "where and by how much the two discretisations differ)")
     quadrature_degree: int = Field(4, ge=1, le=12, description="quadrature degree of the "
                                                                "hyperelastic forms")
     timeout_s: float | None = Field(14400.0, gt=0, description="wall-time budget of one run, s "
@@ -425,7 +432,8 @@ class SolverOptions(Strict):
     @model_serializer(mode="wrap")
     def _omit_fem_defaults(self, handler):
         # Left out at their defaults, so the canonical JSON and the id of every finite-element
-        # run is what it was before the network model and the electrostatics choice existed.
+        # run is what it was before the network model, the electrostatics choice and the
+        # remeshing fallback existed.
         d = handler(self)
         if isinstance(d, dict):
             if d.get("model") == "fem":
@@ -434,6 +442,8 @@ class SolverOptions(Strict):
                 d.pop("link_law")
             if d.get("electrostatics") == "auto":
                 d.pop("electrostatics")
+            if d.get("lm_remesh") is True:
+                d.pop("lm_remesh")
         return d
 
 

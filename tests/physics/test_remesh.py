@@ -1,0 +1,97 @@
+"""Electrostatics on a fresh mesh of the deformed liquid metal, and the pipeline's switch to it
+where the LM mesh extension cannot follow its boundary."""
+
+from __future__ import annotations
+
+import pytest
+from mpi4py import MPI
+
+from lmee_hpc.errors import ElementInverted
+from lmee_hpc.geometry import build_scene
+from lmee_hpc.mesh import build_mesh
+from lmee_hpc.physics.electrostatics import Electrostatics
+from lmee_hpc.physics.mechanics import Mechanics
+from lmee_hpc.physics.remesh import RemeshedElectrostatics
+from lmee_hpc.physics.stepping import advance
+from lmee_hpc.pipeline import run_scene
+
+from .scenes import spec
+
+pytestmark = pytest.mark.mpi  # the surface is gathered to rank 0 and the mesh distributed
+
+CHAIN = {"family": "linear", "k": 1.7, "n": 2}
+
+
+def test_remeshed_resistance_matches_the_pulled_back_one():
+    """At λ = 1 the fresh mesh fills the same faceted surface as the reference mesh (split
+    into four triangles per facet), so the two Ω differ by discretisation error only; both are
+    Galerkin energies (Ω_h ≤ Ω) and the fresh mesh is finer, so it gives the larger Ω.
+    Measured at h = 0.6 R: 6.9643 against 6.9482 (+0.23 %). At λ = 1.3 the relative change
+    Ω(1.3)/Ω(1) of the two discretisations agrees to 1.3·10⁻³ (measured); the bound 5·10⁻³ is
+    the remeshed curve's discretisation error at this h (3.3·10⁻³ in ΔΩ/Ω0 at λ = 1.4, from
+    h = 0.6 → 0.3 R with p = 2) with a margin for the mesh generator's release-to-release
+    differences."""
+    s = spec(CHAIN, h=0.6)
+    ms = build_mesh(build_scene(s.geometry), s.mesh, MPI.COMM_WORLD)
+    mech = Mechanics(ms)
+    es = Electrostatics(ms, mech)
+    try:
+        remeshed = RemeshedElectrostatics(es, timings={})
+        a0, b0 = es.resistance(), remeshed.resistance()
+        assert 0.0 < b0 / a0 - 1.0 < 5e-3
+        history = [1.0]
+        advance(mech, 1.0, 1.3, history, min_increment=1e-3, max_cutbacks=6)
+        a1, b1 = es.resistance(), remeshed.resistance()
+        assert a1 / a0 > 1.5  # stretched by 1.3: the chain's resistance rises by ~60 %
+        assert abs((b1 / b0) / (a1 / a0) - 1.0) < 5e-3
+        assert remeshed.remeshes == 2 and remeshed.cells > 0
+    finally:
+        es.destroy()
+        mech.destroy()
+
+
+def _failing_extension(monkeypatch, beyond: float) -> None:
+    """Make the LM mesh extension fail at every load level above ``beyond``."""
+    orig = Mechanics.extend
+    monkeypatch.setattr(Mechanics, "extend",
+                        lambda self: False if self.lam > beyond else orig(self))
+
+
+def test_run_switches_to_remeshing_where_the_extension_fails(monkeypatch):
+    """The same run with and without a failing extension beyond λ = 1.15: the mechanics is
+    untouched (the LM interior does not enter it), the steps up to the switch are identical,
+    and the remeshed steps agree with the pulled-back ones within the remeshed curve's
+    discretisation error at h = 0.6 R (5·10⁻³, see above; measured about 1·10⁻³ at λ = 1.2
+    and 2·10⁻³ at λ = 1.3)."""
+    s = spec(CHAIN, lambda_max=1.3, steps=3, h=0.6)
+    ref = run_scene(s)
+    _failing_extension(monkeypatch, 1.15)
+    run = run_scene(s)
+    sw = run.checks["lm_remesh"]
+    assert sw["from_lambda"] == pytest.approx(1.1)
+    assert sw["remeshes"] == 2 + 2  # the steps at 1.2 and 1.3, the reference and switch states
+    assert abs(sw["dR_difference"]) < 5e-3
+    assert any("could not follow its boundary beyond λ = 1.1" in w for w in run.warnings)
+    assert run.steps[0].dR == pytest.approx(ref.steps[0].dR, rel=1e-10)  # (parallel sums)
+    for a, b in zip(ref.steps, run.steps):
+        assert b.stress == pytest.approx(a.stress, rel=1e-7)  # mechanics unchanged
+        assert abs(b.dR - a.dR) < 5e-3
+    assert abs(run.gauge_factor - ref.gauge_factor) < 5e-3 / 0.3
+    assert "lm_remesh" not in ref.checks
+
+
+def test_without_remeshing_the_run_fails_classified(monkeypatch):
+    """``solver.lm_remesh: false`` keeps the old behaviour: ELEMENT_INVERTED, saying that
+    the mechanics converged and the LM mesh could not follow."""
+    s = spec(CHAIN, lambda_max=1.2, steps=2, h=0.6, solver={"lm_remesh": False})
+    _failing_extension(monkeypatch, 1.15)
+    with pytest.raises(ElementInverted, match="cannot follow its boundary"):
+        run_scene(s)
+
+
+def test_lm_remesh_default_is_left_out_of_the_canonical_spec():
+    """Run ids of every existing spec stay as they were."""
+    on = spec(CHAIN).model_dump(mode="json")
+    off = spec(CHAIN, solver={"lm_remesh": False}).model_dump(mode="json")
+    assert "lm_remesh" not in on["solver"]
+    assert off["solver"]["lm_remesh"] is False
