@@ -230,6 +230,12 @@ def _boundary_loops(triangles: np.ndarray) -> list[np.ndarray] | None:
     return loops
 
 
+def _cross2(uv: np.ndarray) -> np.ndarray:
+    """Twice the signed area of each triangle of (m, 3, 2) in-plane coordinates."""
+    a, b = uv[:, 1] - uv[:, 0], uv[:, 2] - uv[:, 0]
+    return a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]
+
+
 def _signed_area(uv: np.ndarray) -> float:
     x, y = uv[:, 0], uv[:, 1]
     return 0.5 * float(np.dot(x, np.roll(y, -1)) - np.dot(y, np.roll(x, -1)))
@@ -294,10 +300,8 @@ def remesh_patches(gmsh, surface: Surface) -> Surface:
             new = np.array([node_of[int(t)] for t in enodes], dtype=np.int64).reshape(-1, 3)
             gmsh.model.remove()
             # orient like the old patch (outward, as built in the reference state)
-            r = surface.ref[old][:, :, uv_axes]
-            want = np.sign(np.sum(np.cross(r[:, 1] - r[:, 0], r[:, 2] - r[:, 0])))
-            uv = np.concatenate(new_points)[new][:, :, uv_axes]
-            flip = np.sign(np.cross(uv[:, 1] - uv[:, 0], uv[:, 2] - uv[:, 0])) != want
+            want = np.sign(np.sum(_cross2(surface.ref[old][:, :, uv_axes])))
+            flip = np.sign(_cross2(np.concatenate(new_points)[new][:, :, uv_axes])) != want
             new[flip] = new[flip][:, [0, 2, 1]]
             out_tri.append(new)
             out_tag.append(np.full(len(new), surface.tags[sel[comp[0]]]))
@@ -337,8 +341,8 @@ def surface_fold(surface: Surface) -> np.ndarray | None:
 def mesh_surface(gmsh, points: np.ndarray, triangles: np.ndarray, tags: np.ndarray,
                  clusters: np.ndarray) -> None:
     """Build the gmsh model of the closed surfaces and tetrahedralise it (rank 0; gmsh
-    initialised by the caller). One volume per cluster; physical groups VOLUME (3-D) and
-    WALL / LEFT / RIGHT (2-D)."""
+    initialised by the caller). One volume per cluster that touches both electrodes (the
+    others carry no current); physical groups VOLUME (3-D) and WALL / LEFT / RIGHT (2-D)."""
     model = gmsh.model
     model.add("deformed_lm")
     by_tag: dict[int, list[int]] = {WALL: [], LEFT: [], RIGHT: []}
@@ -346,6 +350,9 @@ def mesh_surface(gmsh, points: np.ndarray, triangles: np.ndarray, tags: np.ndarr
     cluster_surfaces = []
     entities = []
     for c in np.unique(clusters):
+        mine = clusters == c
+        if not ((mine & (tags == LEFT)).any() and (mine & (tags == RIGHT)).any()):
+            continue  # a cluster that does not join the electrodes carries no current
         surfaces = []
         for t in (WALL, LEFT, RIGHT):
             sel = np.flatnonzero((clusters == c) & (tags == t))

@@ -95,3 +95,41 @@ def test_lm_remesh_default_is_left_out_of_the_canonical_spec():
     off = spec(CHAIN, solver={"lm_remesh": False}).model_dump(mode="json")
     assert "lm_remesh" not in on["solver"]
     assert off["solver"]["lm_remesh"] is False
+
+
+def test_surface_fold_finds_a_sheet_of_zero_thickness():
+    """Two triangles on one edge whose normals are opposite (the surface folded flat onto
+    itself) are found and located in the reference state; a flat or convex surface is not."""
+    import numpy as np
+
+    from lmee_hpc.physics import remesh
+
+    pts = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [0, -1, 0]], dtype=float)
+
+    def surface(third):
+        p = pts.copy()
+        p[3] = third
+        tri = np.array([[0, 1, 2], [0, 3, 1]])  # consistently oriented across edge 0–1
+        ones = np.ones(2, dtype=np.int32)
+        return remesh.Surface(p, pts + 10.0, tri, ones, ones, -ones)
+
+    assert remesh.surface_fold(surface([0, -1, 0])) is None          # flat
+    assert remesh.surface_fold(surface([0, -1, -0.5])) is None       # a 27° bend
+    at = remesh.surface_fold(surface([0.2, 1.0, 1e-4]))              # folded back flat
+    assert at is not None and np.all(np.abs(at - 10.0) <= 1.0)       # reference coordinates
+
+
+def test_a_liquid_metal_that_cannot_be_remeshed_fails_saying_where(monkeypatch):
+    """Where the deformed liquid metal cannot be meshed either, the run fails ELEMENT_INVERTED
+    naming the place (reference coordinates) and its nearest neck."""
+    from lmee_hpc.physics import remesh
+
+    s = spec(CHAIN, lambda_max=1.2, steps=2, h=0.6)
+    _failing_extension(monkeypatch, 1.15)
+    monkeypatch.setattr(remesh, "surface_fold", lambda surface: surface.ref[0])
+    with pytest.raises(ElementInverted, match="folds onto itself near") as info:
+        run_scene(s)
+    exc = info.value
+    assert "from the neck circle of droplets" in exc.message
+    assert exc.context["fold_site"]["phase"] == "liquid-metal surface"
+    assert "stopped after λ = 1.1" in exc.message
