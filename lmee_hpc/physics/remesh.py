@@ -313,6 +313,26 @@ def remesh_patches(gmsh, surface: Surface) -> Surface:
                    np.concatenate(out_cl), np.concatenate(out_plane))
 
 
+def surface_crossing(surface: Surface, lo, hi) -> tuple[str, float, np.ndarray] | None:
+    """The deepest point of the interface beyond a face of the box that the liquid metal meets
+    (an electrode face, a mirror plane), as (face, depth in R, reference position in R), or
+    None. Near a neck squeezed shut, the elastomer from the neck's two sides meets at the
+    mirror plane; the model has no contact, and the interface passes through the plane into
+    its own mirror image. No closed surface can be meshed then."""
+    inter = np.unique(surface.triangles[surface.plane < 0])
+    worst = None
+    for pid in np.unique(surface.plane[surface.plane >= 0]):
+        axis, side = int(pid) // 2, int(pid) % 2
+        at = float(np.mean(surface.points[surface.triangles[surface.plane == pid]][:, :, axis]))
+        depth = (at - surface.points[inter, axis]) * (1.0 if side == 0 else -1.0)
+        k = int(np.argmax(depth))
+        if depth[k] > 1e-9 * max(1.0, float(hi[axis] - lo[axis])) and \
+                (worst is None or depth[k] > worst[1]):
+            value = float(lo[axis] if side == 0 else hi[axis])
+            worst = (f"{'xyz'[axis]} = {value:g}", float(depth[k]), surface.ref[inter[k]])
+    return worst
+
+
 def surface_fold(surface: Surface) -> np.ndarray | None:
     """Reference position (R) of a place where the surface folds onto itself — two triangles
     sharing an edge with opposite normals (dihedral angle < 8°), a sheet of zero thickness —
@@ -383,6 +403,39 @@ def mesh_surface(gmsh, points: np.ndarray, triangles: np.ndarray, tags: np.ndarr
     model.mesh.generate(3)
 
 
+def _where(x) -> str:
+    return "(" + ", ".join(f"{c + 0.0:.3f}" for c in x) + ") R of the reference state"
+
+
+def fill_surface(gmsh, surface: Surface, ms) -> tuple[str | None, np.ndarray | None]:
+    """Remesh the face patches and tetrahedralise (rank 0). Returns (None, None), or why the
+    deformed liquid metal cannot be meshed, in physical terms, and where (reference, R)."""
+    lo, hi = ms.box_lo, ms.box_hi
+    crossing = surface_crossing(surface, lo, hi)
+    if crossing is not None:
+        face, depth, at = crossing
+        axis = "xyz".index(face[0])
+        kind = ("the electrode face" if axis == 0 else
+                "the mirror plane" if face[0] in ms.mirror else "the box face")
+        return (f"its surface passes {depth:.2g} R through {kind} {face} near {_where(at)}: a "
+                "neck squeezed shut, the elastomer from its two sides meeting there (the model "
+                "has no contact, so it lets them overlap)", at)
+    try:
+        surface = remesh_patches(gmsh, surface)
+        fold = surface_fold(surface)
+        if fold is not None:
+            return (f"its surface folds onto itself near {_where(fold)}: a sheet of zero "
+                    "thickness, the liquid squeezed flat at a neck or an elastomer ligament "
+                    "between droplets squeezed to nothing", fold)
+        mesh_surface(gmsh, surface.points, surface.triangles, surface.tags, surface.clusters)
+    except Exception as exc:  # gmsh cannot fill a surface that touches itself
+        return (f"gmsh: {str(exc).strip()}: its surface touches itself somewhere (a neck "
+                "squeezed shut)", None)
+    if not len(gmsh.model.mesh.getElementsByType(4)[0]):
+        return "gmsh made no tetrahedra", None
+    return None, None
+
+
 class RemeshedElectrostatics:
     """Ω̂ of the deformed LM from a fresh mesh of it (collective; see the module docstring).
 
@@ -414,34 +467,19 @@ class RemeshedElectrostatics:
         kwargs = {"interruptible": False} if _gmsh_accepts_interruptible(gmsh) else {}
         gmsh.initialize(**kwargs)
         gmsh.option.setNumber("General.Terminal", 0)
-        err, fold = None, None
+        why, site = None, None
         try:
             if self.comm.rank == 0:
-                try:
-                    surface = remesh_patches(gmsh, surface)
-                    fold = surface_fold(surface)
-                    if fold is not None:
-                        where = ", ".join(f"{c + 0.0:.3f}" for c in fold)
-                        err = (f"its surface folds onto itself near ({where}) R of the "
-                               "reference state")
-                    else:
-                        mesh_surface(gmsh, surface.points, surface.triangles, surface.tags,
-                                     surface.clusters)
-                        if not len(gmsh.model.mesh.getElementsByType(4)[0]):
-                            err = "gmsh: no tetrahedra"
-                except Exception as exc:  # a surface gmsh cannot fill (it touches itself)
-                    err = f"gmsh: {str(exc).strip()}"
-            err, fold = self.comm.bcast((err, fold), root=0)
-            if err is not None:
-                site = {} if fold is None else {"fold_site": {
-                    "at": [float(c) for c in fold], "det_f": None, "phase": "liquid-metal surface"}}
+                why, site = fill_surface(gmsh, surface, self.es.ms)
+            why, site = self.comm.bcast((why, site), root=0)
+            if why is not None:
+                context = {} if site is None else {"fold_site": {
+                    "at": [float(c) for c in site], "det_f": None,
+                    "phase": "liquid-metal surface"}}
                 raise ElementInverted(
                     "the mechanics converged and the liquid-metal mesh cannot follow its "
-                    f"boundary; the deformed liquid metal cannot be meshed afresh either ({err}):"
-                    " its surface touches itself, a sheet of zero thickness (the liquid squeezed "
-                    "flat at a neck, or an elastomer ligament between droplets squeezed to "
-                    "nothing); lower lambda_max or refine the necks (mesh.neck_refinement)",
-                    **site)
+                    f"boundary; the deformed liquid metal cannot be meshed afresh either: {why}; "
+                    "lower lambda_max or refine the necks (mesh.neck_refinement)", **context)
             mesh, _, facet_tags = compat.model_to_mesh(gmsh.model, self.comm, 0, gdim=3)
         finally:
             gmsh.finalize()

@@ -133,3 +133,26 @@ def test_a_liquid_metal_that_cannot_be_remeshed_fails_saying_where(monkeypatch):
     assert "from the neck circle of droplets" in exc.message
     assert exc.context["fold_site"]["phase"] == "liquid-metal surface"
     assert "stopped after λ = 1.1" in exc.message
+
+
+def test_surface_crossing_finds_the_interface_beyond_a_mirror_plane():
+    """An interface point that has passed through a face the liquid metal meets (a neck
+    squeezed shut across a mirror plane) is found, with its depth and reference position."""
+    import numpy as np
+
+    from lmee_hpc.physics import remesh
+
+    # a patch triangle on z = 0 and an interface triangle above it, one corner pushed below
+    pts = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [0.3, 0.3, 0.5], [0.6, 0.3, 0.5],
+                    [0.3, 0.6, 0.5]], dtype=float)
+    tri = np.array([[0, 2, 1], [3, 4, 5]])
+    plane = np.array([4, -1])  # 2·axis + side: z = lo
+    ones = np.ones(2, dtype=np.int32)
+    lo, hi = np.array([0.0, -2.0, 0.0]), np.array([4.0, 2.0, 2.0])
+    assert remesh.surface_crossing(remesh.Surface(pts, pts, tri, ones, ones, plane), lo, hi) \
+        is None
+    bent = pts.copy()
+    bent[4, 2] = -0.04
+    face, depth, at = remesh.surface_crossing(remesh.Surface(bent, pts, tri, ones, ones, plane),
+                                              lo, hi)
+    assert face == "z = 0" and depth == pytest.approx(0.04) and np.allclose(at, pts[4])
