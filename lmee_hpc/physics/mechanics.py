@@ -1096,7 +1096,8 @@ class Mechanics:
         return np.min(vals.reshape(len(cells), -1), axis=1) if vals.size else np.zeros(0)
 
     def min_det_f(self) -> float:
-        """Smallest det F over the cells' check points (see ``detF_expr``), all phases."""
+        """Smallest det F over the cells' check points (see ``detF_expr``): all phases, or
+        the elastomer's cells alone once the LM interior is detached (:meth:`_detach_lm`)."""
         per_cell = self._det_f_by_cell()
         return global_min(self.comm, float(np.min(per_cell)) if per_cell.size else np.inf)
 
