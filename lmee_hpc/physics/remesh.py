@@ -66,17 +66,17 @@ def deformed_surface(es) -> "Surface | None":
     f2c = sub.topology.connectivity(tdim - 1, tdim)
     c2f = sub.topology.connectivity(tdim, tdim - 1)
     n_cells = sub.topology.index_map(tdim).size_local
-    cells = np.array([f2c.links(f)[0] for f in facets], dtype=np.int32)
+    cells = np.asarray(f2c.array, dtype=np.int32)[np.asarray(f2c.offsets)[facets]]
     keep = cells < n_cells
     facets, cells = facets[keep], cells[keep]
-    local = np.array([int(np.flatnonzero(c2f.links(c) == f)[0]) for f, c in zip(facets, cells)],
-                     dtype=np.int64)
+    cell_facets = np.asarray(c2f.array).reshape(-1, 4)  # a tetrahedron's facet i: opposite vertex i
+    local = np.argmax(cell_facets[cells] == facets[:, None], axis=1)
     nodes = compat.geometry_nodes(sub)[:, :4]
-    x = sub.geometry.x
-    corners = x[nodes[cells]]                       # (m, 4, 3): the cell's vertices
-    apex = corners[np.arange(len(cells)), local]    # the vertex opposite each facet
-    tri = np.stack([np.delete(corners[i], local[i], axis=0) for i in range(len(cells))]
-                   ) if len(cells) else np.zeros((0, 3, 3))
+    corners = sub.geometry.x[nodes[cells]]          # (m, 4, 3): the cell's vertices
+    rows = np.arange(len(cells))
+    apex = corners[rows, local]                     # the vertex opposite each facet
+    others = (local[:, None] + np.arange(1, 4)[None, :]) % 4
+    tri = corners[rows[:, None], others]            # (m, 3, 3): the facet's vertices
     # outward orientation: the normal points away from the opposite vertex
     normal = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
     flip = np.einsum("ij,ij->i", normal, tri[:, 0] - apex) < 0.0
