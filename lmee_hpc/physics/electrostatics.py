@@ -51,6 +51,29 @@ def _half_droplet(centre, radius, normal):
     return inside
 
 
+def potential_solver(comm, A, solver: str, rtol: float, prefix: str):
+    """KSP for the SPD stiffness ``A`` of the potential: MUMPS Cholesky (``solver="direct"``) or
+    CG + BoomerAMG to relative tolerance ``rtol`` ("iterative"); ``prefix``: a PETSc options
+    prefix of its own."""
+    ksp = PETSc.KSP().create(comm)
+    ksp.setOperators(A)
+    if solver == "direct":
+        A.setOption(PETSc.Mat.Option.SPD, True)
+        ksp.setType("preonly")
+        ksp.getPC().setType("cholesky")
+        ksp.getPC().setFactorSolverType("mumps")
+    else:
+        ksp.setType("cg")
+        ksp.getPC().setType("hypre")
+        ksp.getPC().setHYPREType("boomeramg")
+        ksp.setTolerances(rtol=rtol, atol=1e-50, max_it=2000)
+        # CG needs a symmetric preconditioner: symmetric hybrid Gauss–Seidel smoothing.
+        ksp.setOptionsPrefix(prefix)
+        PETSc.Options()[f"{prefix}pc_hypre_boomeramg_relax_type_all"] = "symmetric-SOR/Jacobi"
+        ksp.setFromOptions()
+    return ksp
+
+
 class Electrostatics:
     """Resistance of the LM network for the current displacement (collective).
 
@@ -130,26 +153,9 @@ class Electrostatics:
         if solver == "auto":
             solver = "iterative" if self.dofs > AUTO_ITERATIVE_DOFS else "direct"
         self.solver = solver
-        ksp = PETSc.KSP().create(self.comm)
-        ksp.setOperators(self.A)
-        if solver == "direct":
-            # the stiffness is symmetric positive definite (J > 0 is checked before each solve)
-            self.A.setOption(PETSc.Mat.Option.SPD, True)
-            ksp.setType("preonly")
-            ksp.getPC().setType("cholesky")
-            ksp.getPC().setFactorSolverType("mumps")
-        else:
-            ksp.setType("cg")
-            ksp.getPC().setType("hypre")
-            ksp.getPC().setHYPREType("boomeramg")
-            ksp.setTolerances(rtol=rtol, atol=1e-50, max_it=2000)
-            # CG needs a symmetric preconditioner: symmetric hybrid Gauss–Seidel smoothing.
-            prefix = f"lmee_es{id(self)}_"
-            ksp.setOptionsPrefix(prefix)
-            opts = PETSc.Options()
-            opts[f"{prefix}pc_hypre_boomeramg_relax_type_all"] = "symmetric-SOR/Jacobi"
-            ksp.setFromOptions()
-        self.ksp = ksp
+        self.rtol = rtol
+        # (the stiffness is symmetric positive definite: J > 0 is checked before each solve)
+        self.ksp = potential_solver(self.comm, self.A, solver, rtol, f"lmee_es{id(self)}_")
         self.fallbacks = 0
         self.iterations = 0
 

@@ -47,6 +47,7 @@ from petsc4py import PETSc
 from .. import compat
 from ..errors import ElementInverted, LinearSolverFailed
 from .dofs import assemble
+from .electrostatics import potential_solver
 
 #: facet tags of the remeshed liquid metal
 WALL, LEFT, RIGHT = 1, 2, 3
@@ -89,15 +90,13 @@ def deformed_surface(es) -> "Surface | None":
         disp = np.zeros_like(ref)
     lo, hi = float(es.ms.box_lo[0]), float(es.ms.box_hi[0])
     tol = 1e-9 * max(1.0, hi - lo)
-    tag = np.full(len(cells), WALL, dtype=np.int32)
-    tag[np.all(np.abs(tri[:, :, 0] - lo) < tol, axis=1)] = LEFT
-    tag[np.all(np.abs(tri[:, :, 0] - hi) < tol, axis=1)] = RIGHT
     # facets on a box face (electrode faces, mirror planes): their nodes away from the
     # interface are LM-only dofs, placed by the extension alone (see _settle_faces)
     plane = np.full(len(cells), -1, dtype=np.int32)
     for axis in range(3):
         for side, value in enumerate((float(es.ms.box_lo[axis]), float(es.ms.box_hi[axis]))):
             plane[np.all(np.abs(tri[:, :, axis] - value) < tol, axis=1)] = 2 * axis + side
+    tag = np.select([plane == 0, plane == 1], [LEFT, RIGHT], WALL).astype(np.int32)
     ct = es.ms.cell_tags
     parent_tag = np.zeros(es.ms.mesh.topology.index_map(tdim).size_local
                           + es.ms.mesh.topology.index_map(tdim).num_ghosts, dtype=np.int32)
@@ -159,8 +158,7 @@ def _settle_faces(points, ref, triangles, box, lo, hi, tol):
     if not len(free_nodes):
         return points
     t = triangles[box]
-    edges = np.concatenate([t[:, [0, 1]], t[:, [1, 2]], t[:, [2, 0]]])
-    edges = np.unique(np.sort(edges, axis=1), axis=0)
+    edges = np.unique(_edges(t), axis=0)
     n = len(points)
     i, j = np.concatenate([edges[:, 0], edges[:, 1]]), np.concatenate([edges[:, 1], edges[:, 0]])
     A = coo_matrix((np.ones(len(i)), (i, j)), shape=(n, n)).tocsr()
@@ -181,20 +179,30 @@ def _settle_faces(points, ref, triangles, box, lo, hi, tol):
     return out
 
 
+def _edges(triangles: np.ndarray) -> np.ndarray:
+    """(3m, 2) node pairs of the triangles' edges, each pair sorted; row k·m + t is edge k of
+    triangle t."""
+    return np.sort(np.concatenate([triangles[:, [0, 1]], triangles[:, [1, 2]],
+                                   triangles[:, [2, 0]]]), axis=1)
+
+
+def _edge_neighbours(triangles: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Pairs (a[i], b[i]) of triangles that share an edge."""
+    owner = np.tile(np.arange(len(triangles)), 3)
+    _, inv = np.unique(_edges(triangles), axis=0, return_inverse=True)
+    inv = np.asarray(inv).ravel()
+    order = np.argsort(inv, kind="stable")
+    same = inv[order][1:] == inv[order][:-1]
+    return owner[order][1:][same], owner[order][:-1][same]
+
+
 def _components(triangles: np.ndarray) -> list[np.ndarray]:
     """Edge-connected components of a triangle set (indices into it)."""
     from scipy.sparse import coo_matrix
     from scipy.sparse.csgraph import connected_components
 
     m = len(triangles)
-    edges = np.sort(np.concatenate([triangles[:, [0, 1]], triangles[:, [1, 2]],
-                                    triangles[:, [2, 0]]]), axis=1)
-    owner = np.tile(np.arange(m), 3)
-    _, inv = np.unique(edges, axis=0, return_inverse=True)
-    inv = np.asarray(inv).ravel()
-    order = np.argsort(inv, kind="stable")
-    same = inv[order][1:] == inv[order][:-1]
-    a, b = owner[order][1:][same], owner[order][:-1][same]
+    a, b = _edge_neighbours(triangles)
     g = coo_matrix((np.ones(len(a)), (a, b)), shape=(m, m))
     n, label = connected_components(g, directed=False)
     return [np.flatnonzero(label == k) for k in range(n)]
@@ -203,9 +211,7 @@ def _components(triangles: np.ndarray) -> list[np.ndarray]:
 def _boundary_loops(triangles: np.ndarray) -> list[np.ndarray] | None:
     """The closed boundary loops of a patch (node cycles); None if a boundary node has other
     than two boundary edges (a patch pinched at a point)."""
-    edges = np.sort(np.concatenate([triangles[:, [0, 1]], triangles[:, [1, 2]],
-                                    triangles[:, [2, 0]]]), axis=1)
-    uniq, count = np.unique(edges, axis=0, return_counts=True)
+    uniq, count = np.unique(_edges(triangles), axis=0, return_counts=True)
     nbrs: dict[int, list[int]] = {}
     for a, b in uniq[count == 1]:
         nbrs.setdefault(int(a), []).append(int(b))
@@ -341,13 +347,7 @@ def surface_fold(surface: Surface) -> np.ndarray | None:
     p = pts[tri]
     n = np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0])
     n /= np.maximum(np.linalg.norm(n, axis=1), 1e-300)[:, None]
-    edges = np.sort(np.concatenate([tri[:, [0, 1]], tri[:, [1, 2]], tri[:, [2, 0]]]), axis=1)
-    owner = np.tile(np.arange(len(tri)), 3)
-    _, inv = np.unique(edges, axis=0, return_inverse=True)
-    inv = np.asarray(inv).ravel()
-    order = np.argsort(inv, kind="stable")
-    same = inv[order][1:] == inv[order][:-1]
-    a, b = owner[order][1:][same], owner[order][:-1][same]
+    a, b = _edge_neighbours(tri)
     folded = np.einsum("ij,ij->i", n[a], n[b]) < -0.99
     if not folded.any():
         return None
@@ -514,20 +514,9 @@ class RemeshedElectrostatics:
         fem.petsc.set_bc(b, bcs)
         uh = fem.Function(V)
         x = compat.petsc_vec(uh)
-        ksp = PETSc.KSP().create(self.comm)
-        ksp.setOperators(A)
         self.dofs = V.dofmap.index_map.size_global
         self.cells = mesh.topology.index_map(3).size_global
-        if self.es.solver == "direct":
-            A.setOption(PETSc.Mat.Option.SPD, True)
-            ksp.setType("preonly")
-            ksp.getPC().setType("cholesky")
-            ksp.getPC().setFactorSolverType("mumps")
-        else:
-            ksp.setType("cg")
-            ksp.getPC().setType("hypre")
-            ksp.getPC().setHYPREType("boomeramg")
-            ksp.setTolerances(rtol=1e-10, atol=1e-50, max_it=2000)
+        ksp = potential_solver(self.comm, A, self.es.solver, self.es.rtol, f"lmee_rm{id(self)}_")
         try:
             ksp.solve(b, x)
             reason = ksp.getConvergedReason()
