@@ -214,7 +214,7 @@ def solve_scene(spec: SceneSpec, scene, comm: MPI.Comm = MPI.COMM_WORLD, progres
                 # the stepper left the last accepted state: say whether it was still stable
                 modes = mech.negative_modes() if "lam" in exc.context else None
                 if modes:
-                    mode = _locate_mode(mech, scene)
+                    mode = _locate_mode(mech, scene, ms.rims)
                     exc.message += (f"; the last accepted state (λ = {exc.context['lam']:.6g}) "
                                     f"is unstable: {modes} negative mode(s) of the constrained "
                                     "tangent stiffness, so the path lost stability before this "
@@ -231,7 +231,7 @@ def solve_scene(spec: SceneSpec, scene, comm: MPI.Comm = MPI.COMM_WORLD, progres
                 stability["max_negative_modes"] = max(stability["max_negative_modes"], modes)
                 if modes > 0 and stability["first_unstable_lambda"] is None:
                     stability["first_unstable_lambda"] = lam
-                    mode = stability["softest_mode"] = _locate_mode(mech, scene)
+                    mode = stability["softest_mode"] = _locate_mode(mech, scene, ms.rims)
                     warnings.append(
                         f"the equilibrium path is unstable at λ = {lam:.6g} ({modes} negative "
                         "mode(s) of the constrained tangent stiffness, first seen at this "
@@ -495,9 +495,10 @@ def _locate_fold(exc: LmeeError, scene) -> None:
     exc.message += f"; that place is {dist:.2f} R from the neck circle of droplets {i} and {j}"
 
 
-def _locate_mode(mech, scene) -> dict:
+def _locate_mode(mech, scene, rims=()) -> dict:
     """:meth:`Mechanics.softest_mode` plus the nearest neck circle and a sentence saying where
-    the mode lives (lengths in R)."""
+    the mode lives (lengths in R); ``rims`` (the meshed scene's) tell whether that neck is
+    rounded."""
     from .geometry.graph import nearest_neck, neck_distance
     mode = mech.softest_mode(
         lambda x: neck_distance(x, scene.centres, scene.radii, scene.links))
@@ -510,7 +511,13 @@ def _locate_mode(mech, scene) -> dict:
         share = mode["near_necks"]
         where += (f", {dist:.2f} R from the neck circle of droplets {i} and {j}, with "
                   f"{share:.0%} of it within {mech.NECK_BAND} R of neck circles")
-        if share >= 0.5:
+        rho = next((r.rho for r in rims if {r.i, r.j} == {i, j}), 0.0)
+        if share >= 0.5 and rho > 0.0:
+            where += (f": the elastomer around that neck gives way (its rim is rounded, "
+                      f"ρ = {rho:.3g} R, so this is not the sharp-edge mode; whether it moves "
+                      "with finer neck cells, mesh.neck_refinement, tells a physical loss of "
+                      "stability from a discretisation one)")
+        elif share >= 0.5:
             where += (": a mode of the sharp neck edges, whose onset depends on the cells "
                       "there; rounded necks (mesh.neck_fillet) remove that edge")
     else:

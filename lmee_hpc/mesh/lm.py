@@ -59,13 +59,19 @@ from ..errors import MeshFailed
 from ..geometry.build import fibonacci_sphere
 from ..geometry.volume import union_volume
 
-__all__ = ["BATCH", "CLEARANCE_OK", "FUSE_RTOL", "SEAM_OK", "SphereFrames", "add_rims", "add_ring",
-           "fuse_cluster", "sphere_frames"]
+__all__ = ["BATCH", "BURIED_VOLUME", "CLEARANCE_OK", "FUSE_RTOL", "RIMS_AT_ONCE", "RIM_GROUP",
+           "SEAM_OK", "SphereFrames", "add_rims", "add_ring", "fuse_cluster", "sphere_frames"]
 
 _log = logging.getLogger("lmee_hpc.mesh")
 
 #: parts fused per OCC call
 BATCH = 24
+#: rims fused in one OCC call when a cluster has no more exposed rims than this; above it they
+#: go in groups of RIM_GROUP neighbours (add_rims)
+RIMS_AT_ONCE = 16
+RIM_GROUP = 4
+#: a rim that adds less than this (R³) to the union is buried in other droplets and not built
+BURIED_VOLUME = 1e-12
 #: a sphere keeps gmsh's default orientation while its poles are at least this far (rad) from
 #: every circle and its seam's great circle at least SEAM_OK from touching one
 CLEARANCE_OK = 0.25
@@ -365,11 +371,18 @@ def add_rims(occ, dimtags: list[tuple[int, int]], rings: list, expected: float, 
         gain: ``gain(ring, earlier)`` → (volume the ring adds after the ``earlier`` rings, its
             error), R³.
 
-    All rings go in one fuse, checked against the sum of their gains (allowing for OpenCASCADE's
-    inexact mass properties where rims meet, ``MEETING_MASS_ALLOWANCE`` of the rims module). If
-    that fails or misses its volume, they are fused one at a time, each checked against its own gain; a ring OCC will
-    not fuse is tried again with ρ × 0.8 down to the floor of the rims module, then left out (a
-    sharp neck), and its ``reason`` says so.
+    A ring that adds nothing (its whole added region lies inside other droplets: a rim buried
+    in a third droplet, common in dense random clusters) is not built; its ρ is kept, since the
+    solid is the same either way. The others go in checked fuses, each against the sum of its
+    rings' gains (allowing for OpenCASCADE's inexact mass properties where rims meet,
+    ``MEETING_MASS_ALLOWANCE`` of the rims module): all in one fuse when there are at most
+    :data:`RIMS_AT_ONCE`, otherwise in groups of :data:`RIM_GROUP` neighbouring rings (a
+    Morton order of their neck centres). OpenCASCADE's cost grows faster than the number of
+    rings in one call: on a 22-droplet random cluster (φ = 0.4) one fuse of its 74 exposed rings
+    had not returned after 7 min, groups of 4, 8 and 16 took 97, 123 and 213 s in all. A group
+    that fails or misses its volume is fused one ring at a time, each checked against its own
+    gain; a ring OCC will not fuse is tried again with ρ × 0.8 down to the floor of the rims
+    module, then left out (a sharp neck), and its ``reason`` says so.
 
     Returns:
         The new dim-tags and the rings as built (same order; ρ possibly lowered).
@@ -381,42 +394,56 @@ def add_rims(occ, dimtags: list[tuple[int, int]], rings: list, expected: float, 
     known: dict = {}
     plain_gain = gain
 
-    def gain(ring, earlier):  # the fallback asks again for what the one fuse already knew
+    def gain(ring, earlier):  # the fallback asks again for what the group already knew
         key = (id(ring), tuple(map(id, earlier)))
         if key not in known:
             known[key] = (plain_gain(ring, earlier), ring, list(earlier))  # keeps the ids alive
         return known[key][0]
 
-    total, err, allow = 0.0, 0.0, 0.0
-    for m, ring in enumerate(rings):
-        g, e = gain(ring, rings[:m])
-        total, err = total + g, err + e
-        allow += MEETING_MASS_ALLOWANCE * g if ring.meets else 0.0
-    solids = [add_ring(occ, ring) for ring in rings]
-    out = _fuse_checked(occ, dimtags, [dt for sol in solids for dt in sol], expected + total,
-                        FUSE_RTOL * expected + 4.0 * err + allow)
-    if out is not None:
-        return out, list(rings)
-    _log.info("fuse of %d rims failed; fusing them one at a time", len(rings))
+    def slack(ring, g):
+        return MEETING_MASS_ALLOWANCE * g if ring.meets else 0.0
+
+    rings = list(rings)
+    live = [k for k, ring in enumerate(rings) if gain(ring, [])[0] > BURIED_VOLUME]
+    if len(live) > RIMS_AT_ONCE:
+        centre = np.array([np.asarray(rings[k].origin) + rings[k].x_i * np.asarray(rings[k].axis)
+                           for k in live])
+        live = [live[m] for m in np.argsort(_morton(centre, 2.0), kind="stable")]
+    size = len(live) if len(live) <= RIMS_AT_ONCE else RIM_GROUP
     acc, vol, built = dimtags, expected, []
-    for ring, solid in zip(rings, solids):
-        asked = ring.rho
-        while True:
-            g, e = gain(ring, built)
-            slack = MEETING_MASS_ALLOWANCE * g if ring.meets else 0.0
-            nxt = _fuse_checked(occ, acc, solid, vol + g, FUSE_RTOL * vol + 4.0 * e + slack)
-            if nxt is not None:
-                acc, vol = nxt, vol + g
-                built.append(ring)
-                break
-            occ.remove(solid, recursive=True)
-            ring = ring.lowered(f"ρ lowered from {asked:g} R: OpenCASCADE could not fuse its "
-                                f"rim at ρ = {ring.rho:.3g} R")
-            if ring.rho <= 0.0:
-                built.append(ring)
-                break
-            solid = add_ring(occ, ring)
-    return acc, built
+    for start in range(0, len(live), size):
+        group = live[start:start + size]
+        total, err, allow = 0.0, 0.0, 0.0
+        for m, k in enumerate(group):
+            g, e = gain(rings[k], built + [rings[q] for q in group[:m]])
+            total, err, allow = total + g, err + e, allow + slack(rings[k], g)
+        solids = [add_ring(occ, rings[k]) for k in group]
+        out = _fuse_checked(occ, acc, [dt for sol in solids for dt in sol], vol + total,
+                            FUSE_RTOL * vol + 4.0 * err + allow)
+        if out is not None:
+            acc, vol = out, vol + total
+            built += [rings[k] for k in group]
+            continue
+        if len(group) > 1:
+            _log.info("fuse of %d rims failed; fusing them one at a time", len(group))
+        for k, solid in zip(group, solids):
+            ring, asked = rings[k], rings[k].rho
+            while True:
+                g, e = gain(ring, built)
+                nxt = _fuse_checked(occ, acc, solid, vol + g,
+                                    FUSE_RTOL * vol + 4.0 * e + slack(ring, g))
+                if nxt is not None:
+                    acc, vol = nxt, vol + g
+                    built.append(ring)
+                    break
+                occ.remove(solid, recursive=True)
+                ring = ring.lowered(f"ρ lowered from {asked:g} R: OpenCASCADE could not fuse "
+                                    f"its rim at ρ = {ring.rho:.3g} R")
+                if ring.rho <= 0.0:
+                    break
+                solid = add_ring(occ, ring)
+            rings[k] = ring
+    return acc, rings
 
 
 def _fuse_checked(occ, obj, tool, want: float, tol: float):

@@ -109,3 +109,42 @@ def test_rounded_scenes_of_every_kind_reach_stretch_1_2(name):
     assert r.checks["max_lm_volume_change"] < 1e-8 and r.checks["min_det_f"] > 0.0
     assert r.dR_at_lambda_max < 1.2 ** 2 - 1.0
     assert any(n["rho"] > 0 for n in r.neck_rims)
+
+
+@pytest.mark.slow
+def test_dense_cluster_rims_go_in_groups_and_buried_rims_are_not_built(monkeypatch):
+    """The random scene of HARD_SCENES has 13 rounded necks; 2 of their rims lie wholly inside
+    a third droplet (they add nothing to the union). With the one-call limit lowered to 2 the
+    other 11 go in OCC fuses of at most RIM_GROUP rings (the path of a dense cluster, whose
+    single fuse of all rims does not return), the buried ones in none, and the fused solid
+    still passes the CAD volume check (build_mesh raises MESH_FAILED otherwise; asserted again
+    here with the mesher's own tolerance)."""
+    import lmee_hpc.mesh.lm as lm
+    from lmee_hpc.geometry import build_scene
+    from lmee_hpc.geometry.rims import ring_gain
+    from lmee_hpc.mesh import build_mesh
+    from lmee_hpc.mesh.build import plan_scene_rims
+
+    s = spec(HARD_SCENES["random"], h=0.6)
+    scene = build_scene(s.geometry)
+    lo = (scene.centres - scene.radii[:, None]).min(axis=0) - 1.0
+    hi = (scene.centres + scene.radii[:, None]).max(axis=0) + 1.0
+    planned = [r for r in plan_scene_rims(scene, s.mesh) if r.rho > 0.0]
+    buried = sum(ring_gain(r, [], scene.centres, scene.radii, lo, hi)[0] <= lm.BURIED_VOLUME
+                 for r in planned)
+    assert buried >= 1  # else this scene no longer tests the skip
+    sizes = []
+    plain = lm._fuse_checked
+
+    def counted(occ, obj, tool, want, tol):
+        sizes.append(len(tool))
+        return plain(occ, obj, tool, want, tol)
+
+    monkeypatch.setattr(lm, "_fuse_checked", counted)
+    monkeypatch.setattr(lm, "RIMS_AT_ONCE", 2)
+    ms = build_mesh(scene, s.mesh, MPI.COMM_SELF)
+    assert sum(sizes) == len(planned) - buried  # one solid per exposed ring, each fused once
+    assert max(sizes) <= lm.RIM_GROUP and len(sizes) >= 3
+    v = ms.volumes
+    assert abs(v["lm_cad"] - v["lm_exact"]) <= (1e-5 * v["lm_exact"] + 4 * v["rims_error"]
+                                               + v["rims_occ_allowance"])
