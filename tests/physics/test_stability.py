@@ -50,3 +50,25 @@ def test_thin_neck_chain_loses_stability_at_its_neck_edge():
     assert mode["neck_distance"] < 0.1
     assert mode["near_necks"] >= 0.8, mode
     assert any("neck circle" in w for w in r.warnings)
+
+
+def test_mode_message_says_whether_the_neck_is_rounded():
+    """The sentence that locates a softest mode names the sharp-edge mode only at a sharp neck:
+    at a rounded one it gives the rim's ρ (a stub stands in for the factorised tangent)."""
+    from types import SimpleNamespace
+
+    import numpy as np
+
+    from lmee_hpc.geometry.rims import make_ring
+    from lmee_hpc.pipeline import _locate_mode
+
+    centres = np.array([[0.0, 0.0, 0.0], [1.7, 0.0, 0.0]])
+    scene = SimpleNamespace(centres=centres, radii=np.ones(2), links=np.array([[0, 1]]))
+    a = np.sqrt(1.0 - 0.85 ** 2)  # a point on the neck circle
+    mech = SimpleNamespace(NECK_BAND=0.25, softest_mode=lambda dist: {
+        "at": np.array([0.85, a, 0.0]), "near_necks": 0.9, "r90": 0.2})
+    sharp = _locate_mode(mech, scene, [make_ring(0, 1, centres[0], centres[1], 1.0, 1.0, 0.0)])
+    assert "sharp neck edges" in sharp["where"] and sharp["neck"] == [0, 1]
+    round_ = _locate_mode(mech, scene, [make_ring(0, 1, centres[0], centres[1], 1.0, 1.0, 0.12)])
+    assert "sharp" not in round_["where"].replace("not the sharp-edge", "")
+    assert "ρ = 0.12 R" in round_["where"]
