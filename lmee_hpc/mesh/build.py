@@ -193,7 +193,6 @@ def _build_model(gmsh, scene: Scene, opts: MeshOptions, lo, hi, rings: list, sta
         info["rotated_spheres"] = frames.rotated
         info["fuse_retries"] = 0
         from ..geometry.rims import ring_gain
-        from ..geometry.volume import union_volume
         big_lo = (scene.centres - scene.radii[:, None]).min(axis=0) - 1.0
         big_hi = (scene.centres + scene.radii[:, None]).max(axis=0) + 1.0
         def gain(ring, earlier):
@@ -204,9 +203,7 @@ def _build_model(gmsh, scene: Scene, opts: MeshOptions, lo, hi, rings: list, sta
             own = set(members)
             mine = [k for k, r in enumerate(rings) if r.rho > 0.0 and r.i in own]
             if mine:
-                before = float(union_volume(scene.centres[members], scene.radii[members],
-                                            big_lo, big_hi))
-                dimtags, built = add_rims(occ, dimtags, [rings[k] for k in mine], before, gain)
+                dimtags, built = add_rims(occ, dimtags, [rings[k] for k in mine], gain)
                 for k, ring in zip(mine, built):
                     rings[k] = ring
             lm_inputs += dimtags

@@ -360,24 +360,26 @@ def fuse_cluster(occ, centres: np.ndarray, radii: np.ndarray, members: list[int]
     return parts[0].dimtags, fuser.retries
 
 
-def add_rims(occ, dimtags: list[tuple[int, int]], rings: list, expected: float, gain
+def add_rims(occ, dimtags: list[tuple[int, int]], rings: list, gain
              ) -> tuple[list[tuple[int, int]], list]:
     """Fuse the rings of revolution of rounded necks (:mod:`lmee_hpc.geometry.rims`) into a
     fused cluster.
 
     Args:
-        occ: gmsh's OCC module; dimtags: the cluster's solids, of volume ``expected`` (R³).
+        occ: gmsh's OCC module; dimtags: the cluster's fused spheres.
         rings: the cluster's :class:`~lmee_hpc.geometry.rims.Ring` objects with ρ > 0.
         gain: ``gain(ring, earlier)`` → (volume the ring adds after the ``earlier`` rings, its
             error), R³.
 
     A ring that adds nothing (its whole added region lies inside other droplets: a rim buried
     in a third droplet, common in dense random clusters) is not built; its ρ is kept, since the
-    solid is the same either way. The others go in checked fuses, each against the sum of its
-    rings' gains (allowing for OpenCASCADE's inexact mass properties where rims meet,
-    ``MEETING_MASS_ALLOWANCE`` of the rims module): all in one fuse when there are at most
-    :data:`RIMS_AT_ONCE`, otherwise in groups of :data:`RIM_GROUP` neighbouring rings (a
-    Morton order of their neck centres). OpenCASCADE's cost grows faster than the number of
+    solid is the same either way. The others go in checked fuses: the volume a fuse adds to the
+    measured volume before it must match the sum of its rings' gains, allowing for
+    OpenCASCADE's inexact mass properties where rims meet (``MEETING_MASS_ALLOWANCE`` of the
+    rims module). Checking each increment keeps the allowances of earlier fuses from adding up;
+    the mesher checks the total against the independent value. The rings go in one fuse when
+    there are at most :data:`RIMS_AT_ONCE`, otherwise in groups of :data:`RIM_GROUP`
+    neighbouring rings (a Morton order of their neck centres). OpenCASCADE's cost grows faster than the number of
     rings in one call: on a 22-droplet random cluster (φ = 0.4) one fuse of its 74 exposed rings
     had not returned after 7 min, groups of 4, 8 and 16 took 97, 123 and 213 s in all. A group
     that fails or misses its volume is fused one ring at a time, each checked against its own
@@ -410,7 +412,7 @@ def add_rims(occ, dimtags: list[tuple[int, int]], rings: list, expected: float, 
                            for k in live])
         live = [live[m] for m in np.argsort(_morton(centre, 2.0), kind="stable")]
     size = len(live) if len(live) <= RIMS_AT_ONCE else RIM_GROUP
-    acc, vol, built = dimtags, expected, []
+    acc, vol, built = dimtags, _mass(occ, dimtags), []
     for start in range(0, len(live), size):
         group = live[start:start + size]
         total, err, allow = 0.0, 0.0, 0.0
@@ -421,7 +423,7 @@ def add_rims(occ, dimtags: list[tuple[int, int]], rings: list, expected: float, 
         out = _fuse_checked(occ, acc, [dt for sol in solids for dt in sol], vol + total,
                             FUSE_RTOL * vol + 4.0 * err + allow)
         if out is not None:
-            acc, vol = out, vol + total
+            acc, vol = out, _mass(occ, out)
             built += [rings[k] for k in group]
             continue
         if len(group) > 1:
@@ -433,7 +435,7 @@ def add_rims(occ, dimtags: list[tuple[int, int]], rings: list, expected: float, 
                 nxt = _fuse_checked(occ, acc, solid, vol + g,
                                     FUSE_RTOL * vol + 4.0 * e + slack(ring, g))
                 if nxt is not None:
-                    acc, vol = nxt, vol + g
+                    acc, vol = nxt, _mass(occ, nxt)
                     built.append(ring)
                     break
                 occ.remove(solid, recursive=True)
@@ -444,6 +446,10 @@ def add_rims(occ, dimtags: list[tuple[int, int]], rings: list, expected: float, 
                 solid = add_ring(occ, ring)
             rings[k] = ring
     return acc, rings
+
+
+def _mass(occ, dimtags) -> float:
+    return float(sum(occ.getMass(*dt) for dt in dimtags))
 
 
 def _fuse_checked(occ, obj, tool, want: float, tol: float):
