@@ -35,6 +35,12 @@ r_arc(s) = r_f − √(ρ² − (s − s_f)²), r_union(s) the outer of the two 
 where the arc crosses them. The narrowest section of a rounded neck is r_f − ρ, wider than the
 sharp neck a (k = 1.7, ρ = 0.15 R: 0.62 R against 0.53 R).
 
+**Shallow creases get no rim.** Where two droplets overlap deeply the surface turns at the
+neck by a small angle δ (cos δ = (rᵢ² + rⱼ² − d²)/(2rᵢrⱼ)). Below δ = 3β = 30° a rim's arc
+would turn by less than β between its two corners of β, a sliver no mesh resolves, while the
+crease is mild (the LM corner 180° + δ: exponent ≥ −0.14); such necks stay as they are (ρ = 0,
+with the reason).
+
 **When a ring of ρ cannot exist** (:func:`plan_rims`). Only the exposed part of a rim counts
 (the part not buried in another droplet). A rim must not bridge a gap: it stays at least g_min
 from every droplet that overlaps neither of its own (else it would join droplets the scene keeps
@@ -68,11 +74,19 @@ import numpy as np
 
 from .volume import _exposed_arcs, _frames
 
-__all__ = ["MEETING_MASS_ALLOWANCE", "RHO_FLOOR", "RIM_CROSSING", "Ring", "make_ring", "plan_rims", "ring_closed_form",
-           "ring_gain", "ring_profile", "rims_volume"]
+__all__ = ["MEETING_MASS_ALLOWANCE", "RHO_FLOOR", "RIM_CROSSING", "Ring", "SHALLOW_CREASE",
+           "crease_angle", "make_ring", "plan_rims", "ring_closed_form", "ring_gain", "ring_profile",
+           "rims_volume"]
 
 #: angle (rad) at which a rim arc crosses its spheres; 0 would be the tangent fillet
 RIM_CROSSING = math.radians(10.0)
+#: a neck whose crease turns by less than this (rad) gets no rim: the rim's arc would turn by
+#: less than RIM_CROSSING between its two 10° corners, a sliver of arc length below ρβ (0.026 R
+#: at ρ = 0.15 R) that no mesh resolves, while the crease itself is mild (the LM corner of
+#: 180° + δ has the field singularity r^(π/(π+δ) − 1), exponent ≥ −0.14); only deeply
+#: overlapping droplets have such creases (equal radii: d < 2 sin 15° = 0.52 R), as in dense
+#: penetrable clusters, where such a sliver rim made the interface fold at λ = 1.2
+SHALLOW_CREASE = 3.0 * RIM_CROSSING
 #: smallest rim radius (R) a neck is reduced to before it is left sharp
 RHO_FLOOR = 0.02
 #: factor applied to the rim radius of a neck whose ring cannot exist
@@ -414,6 +428,12 @@ class _Checker:
         return bad, meeting
 
 
+def crease_angle(d: float, ri: float, rj: float) -> float:
+    """Angle (rad) by which the surface of a union of two spheres turns at their neck: the
+    angle between the spheres' outward normals there, cos δ = (rᵢ² + rⱼ² − d²)/(2rᵢrⱼ)."""
+    return math.acos(max(-1.0, min(1.0, (ri * ri + rj * rj - d * d) / (2.0 * ri * rj))))
+
+
 def plan_rims(centres: np.ndarray, radii: np.ndarray, links: np.ndarray, rho: float,
               g_min: float, mirror: tuple[str, ...] = ()) -> list[Ring]:
     """The ring of every neck, with the largest ρ ≤ ``rho`` that can exist (module docstring).
@@ -440,6 +460,12 @@ def plan_rims(centres: np.ndarray, radii: np.ndarray, links: np.ndarray, rho: fl
         nbrs[j].add(int(i))
     rhos = np.full(len(links), float(rho))
     reasons = [""] * len(links)
+    for k, (i, j) in enumerate(links):
+        turn = crease_angle(float(np.linalg.norm(centres[j] - centres[i])), radii[i], radii[j])
+        if turn < SHALLOW_CREASE:
+            rhos[k] = 0.0
+            reasons[k] = (f"no rim: the crease turns by {math.degrees(turn):.1f}° only (below "
+                          f"{math.degrees(SHALLOW_CREASE):g}°; its rim would be a sliver)")
     partners = _mirror_partner(links, centres, mirror)
     check = _Checker(centres, radii, nbrs, g_min)
 

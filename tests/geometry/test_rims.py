@@ -159,3 +159,19 @@ def test_mirror_image_necks_get_the_same_rim():
     links = np.array([[0, 1], [0, 2]])
     rings = plan_rims(c, np.ones(5), links, 0.15, g_min=0.1, mirror=("y",))
     assert rings[0].rho == rings[1].rho
+
+
+def test_a_shallow_crease_gets_no_rim():
+    """Equal droplets turn their surface by δ = 2 asin(d/2) at the neck: 30° at d = 0.5176 R.
+    Deeper overlaps (d = 0.4 R: δ = 23°) stay as they are, with the reason; a neck just past the
+    limit (d = 0.6 R: δ = 34.9°) keeps the asked ρ."""
+    from lmee_hpc.geometry.rims import SHALLOW_CREASE, crease_angle
+
+    assert math.degrees(crease_angle(2 * math.sin(math.radians(15)), 1.0, 1.0)) == \
+        pytest.approx(30.0, abs=1e-9)
+    assert SHALLOW_CREASE == pytest.approx(3 * RIM_CROSSING)
+    for d, rho in ((0.4, 0.0), (0.6, 0.15)):
+        c = np.array([[0.0, 0.0, 0.0], [d, 0.0, 0.0]])
+        (ring,) = plan_rims(c, np.ones(2), np.array([[0, 1]]), 0.15, 0.1)
+        assert ring.rho == rho
+        assert ("crease" in ring.reason) == (rho == 0.0)
