@@ -28,11 +28,17 @@ whose mesh is the same at every λ and whose errors largely cancel in the ratio:
 k = 1.7, n = 2 switched at λ = 1.1, 9·10⁻⁴ at λ = 1.4 for h = 0.3 R, 3.4·10⁻³ for h = 0.6 R
 (O(h²)), against a few 10⁻⁵ for the pulled-back curve.
 Gathering the surface to rank 0 and meshing it there is serial, like the first meshing; the
-solve is distributed.
+solve is distributed. gmsh meshes in a child process of rank 0 (:func:`fill_in_child`): gmsh 4.8
+ends the whole process (SIGABRT) when a surface mesher throws inside its OpenMP loop, as it did
+on a squeezed random cluster, and a worker must survive that and classify the run.
 """
 
 from __future__ import annotations
 
+import os
+import pickle
+import signal
+import tempfile
 import time
 from dataclasses import dataclass
 
@@ -436,6 +442,45 @@ def fill_surface(gmsh, surface: Surface, ms) -> tuple[str | None, np.ndarray | N
     return None, None
 
 
+def fill_in_child(surface: "Surface", ms, path: str, init_kwargs: dict
+                  ) -> tuple[str | None, np.ndarray | None]:
+    """:func:`fill_surface` in a forked child process, which writes the mesh to ``path`` (gmsh
+    MSH, with its physical groups) when it succeeds. Returns what :func:`fill_surface` returns;
+    a child that dies (gmsh 4.8 aborts the process when a mesher throws inside its OpenMP
+    region) gives a reason that names the signal. Rank 0 only; gmsh not initialised here."""
+    read, write = os.pipe()
+    pid = os.fork()
+    if pid == 0:  # the child: no MPI, no logging, never returns
+        code = 1
+        try:
+            import faulthandler
+
+            faulthandler.disable()  # an abort is reported by the parent, not as a dump
+            os.close(read)
+            import gmsh
+
+            gmsh.initialize(**init_kwargs)
+            gmsh.option.setNumber("General.Terminal", 0)
+            why, site = fill_surface(gmsh, surface, ms)
+            if why is None:
+                gmsh.write(path)
+            with os.fdopen(write, "wb") as out:
+                pickle.dump((why, site), out)
+            code = 0
+        finally:
+            os._exit(code)
+    os.close(write)
+    with os.fdopen(read, "rb") as got:
+        data = got.read()
+    _, status = os.waitpid(pid, 0)
+    if os.WIFEXITED(status) and os.WEXITSTATUS(status) == 0 and data:
+        return pickle.loads(data)
+    how = (f"ended by {signal.Signals(os.WTERMSIG(status)).name}" if os.WIFSIGNALED(status)
+           else f"exit status {os.WEXITSTATUS(status)}")
+    return (f"gmsh failed while meshing it ({how}): its surface touches itself somewhere (a "
+            "neck squeezed shut) or is too distorted for gmsh's surface mesher", None)
+
+
 class RemeshedElectrostatics:
     """Ω̂ of the deformed LM from a fresh mesh of it (collective; see the module docstring).
 
@@ -465,13 +510,22 @@ class RemeshedElectrostatics:
         self.es._update_displacement()
         surface = deformed_surface(self.es)
         kwargs = {"interruptible": False} if _gmsh_accepts_interruptible(gmsh) else {}
-        gmsh.initialize(**kwargs)
-        gmsh.option.setNumber("General.Terminal", 0)
         why, site = None, None
-        try:
+        with tempfile.TemporaryDirectory(prefix="lmee-remesh-") as tmp:
+            path = os.path.join(tmp, "lm.msh")
             if self.comm.rank == 0:
-                why, site = fill_surface(gmsh, surface, self.es.ms)
+                why, site = fill_in_child(surface, self.es.ms, path, kwargs)
             why, site = self.comm.bcast((why, site), root=0)
+            gmsh.initialize(**kwargs)
+            gmsh.option.setNumber("General.Terminal", 0)
+            if self.comm.rank == 0 and why is None:
+                gmsh.open(path)
+            return self._distribute(gmsh, why, site, t0)
+
+    def _distribute(self, gmsh, why, site, t0):
+        """The mesh gmsh holds on rank 0, distributed (gmsh initialised; finalised here), or
+        ElementInverted with ``why``."""
+        try:
             if why is not None:
                 context = {} if site is None else {"fold_site": {
                     "at": [float(c) for c in site], "det_f": None,

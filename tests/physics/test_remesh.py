@@ -135,6 +135,22 @@ def test_a_liquid_metal_that_cannot_be_remeshed_fails_saying_where(monkeypatch):
     assert "stopped after λ = 1.1" in exc.message
 
 
+def test_a_gmsh_abort_while_remeshing_fails_the_run_not_the_process(monkeypatch):
+    """gmsh 4.8 aborts the whole process when a surface mesher throws inside its OpenMP loop
+    (seen on a squeezed random cluster). The remeshing runs gmsh in a child process, so such an
+    abort (made here by the child calling abort()) fails the run ELEMENT_INVERTED with the
+    signal named, and this process, a worker's, goes on."""
+    import os
+
+    from lmee_hpc.physics import remesh
+
+    s = spec(CHAIN, lambda_max=1.2, steps=2, h=0.6)
+    _failing_extension(monkeypatch, 1.15)
+    monkeypatch.setattr(remesh, "mesh_surface", lambda *args: os.abort())
+    with pytest.raises(ElementInverted, match="gmsh failed while meshing it .ended by SIGABRT"):
+        run_scene(s)
+
+
 def test_surface_crossing_finds_the_interface_beyond_a_mirror_plane():
     """An interface point that has passed through a face the liquid metal meets (a neck
     squeezed shut across a mirror plane) is found, with its depth and reference position."""
