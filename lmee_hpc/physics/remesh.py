@@ -40,6 +40,7 @@ import pickle
 import signal
 import tempfile
 import time
+import warnings
 from dataclasses import dataclass
 
 import numpy as np
@@ -449,7 +450,13 @@ def fill_in_child(surface: "Surface", ms, path: str, init_kwargs: dict
     a child that dies (gmsh 4.8 aborts the process when a mesher throws inside its OpenMP
     region) gives a reason that names the signal. Rank 0 only; gmsh not initialised here."""
     read, write = os.pipe()
-    pid = os.fork()
+    with warnings.catch_warnings():
+        # Python ≥ 3.12 warns about fork() in a process with threads (a worker has its lease
+        # keeper's): a lock another thread holds stays held in the child. The child takes none
+        # of Python's (no logging, no MPI): it runs gmsh and NumPy, writes a pipe and leaves
+        # with os._exit.
+        warnings.simplefilter("ignore", DeprecationWarning)
+        pid = os.fork()
     if pid == 0:  # the child: no MPI, no logging, never returns
         code = 1
         try:
