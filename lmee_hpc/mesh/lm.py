@@ -379,9 +379,10 @@ def add_rims(occ, dimtags: list[tuple[int, int]], rings: list, gain
     rims module). Checking each increment keeps the allowances of earlier fuses from adding up;
     the mesher checks the total against the independent value. The rings go in one fuse when
     there are at most :data:`RIMS_AT_ONCE`, otherwise in groups of :data:`RIM_GROUP`
-    neighbouring rings (a Morton order of their neck centres). OpenCASCADE's cost grows faster than the number of
-    rings in one call: on a 22-droplet random cluster (φ = 0.4) one fuse of its 74 exposed rings
-    had not returned after 7 min, groups of 4, 8 and 16 took 97, 123 and 213 s in all. A group
+    neighbouring rings (a Morton order of their neck centres). OpenCASCADE's cost grows faster
+    than the number of rings in one call: on a 22-droplet random cluster (φ = 0.4) one fuse of
+    its 74 exposed rings had not returned after 7 min, groups of 4, 8 and 16 took 97, 123 and
+    213 s in all. A group
     that fails or misses its volume is fused one ring at a time, each checked against its own
     gain; a ring OCC will not fuse is tried again with ρ × 0.8 down to the floor of the rims
     module, then left out (a sharp neck), and its ``reason`` says so.
