@@ -468,9 +468,12 @@ def fill_in_child(surface: "Surface", ms, path: str, init_kwargs: dict
 
             gmsh.initialize(**init_kwargs)
             gmsh.option.setNumber("General.Terminal", 0)
-            why, site = fill_surface(gmsh, surface, ms)
-            if why is None:
-                gmsh.write(path)
+            try:
+                why, site = fill_surface(gmsh, surface, ms)
+                if why is None:
+                    gmsh.write(path)
+            except Exception as exc:  # said in the parent, as the run's failure
+                why, site = f"meshing it failed: {str(exc).strip()}", None
             with os.fdopen(write, "wb") as out:
                 pickle.dump((why, site), out)
             code = 0
