@@ -365,7 +365,7 @@ def _start_remesh(es, mech, degree: int, timings: dict, omega0_es: float):
     """Switch the electrostatics to fresh meshes of the deformed liquid metal (collective).
 
     Called at the first reported step after the extension of the LM mesh failed
-    (:meth:`~lmee_hpc.physics.mechanics.Mechanics._detach_lm`). The remeshed discretisation
+    (:meth:`~lmee_hpc.physics.mechanics.Mechanics.detach_lm`). The remeshed discretisation
     solves the reference state too, and later steps report Ω/Ω0 of that discretisation, so the
     two meshes' different discretisation errors do not enter ΔΩ/Ω0. At the last state with a
     sound extension both discretisations are solved: the difference of their ΔΩ/Ω0 there is

@@ -412,7 +412,7 @@ def add_rims(occ, dimtags: list[tuple[int, int]], rings: list, gain
         centre = np.array([np.asarray(rings[k].origin) + rings[k].x_i * np.asarray(rings[k].axis)
                            for k in live])
         live = [live[m] for m in np.argsort(_morton(centre, 2.0), kind="stable")]
-    size = len(live) if len(live) <= RIMS_AT_ONCE else RIM_GROUP
+    size = max(1, len(live)) if len(live) <= RIMS_AT_ONCE else RIM_GROUP
     acc, vol, built = dimtags, _mass(occ, dimtags), []
     for start in range(0, len(live), size):
         group = live[start:start + size]

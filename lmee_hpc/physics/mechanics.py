@@ -720,7 +720,7 @@ class Mechanics:
                 if self.cavity and not self.lm_detached and not self.extend():
                     if not self.lm_remesh:
                         return failed(it, r, "extension")
-                    self._detach_lm()
+                    self.detach_lm()
                 return NewtonOutcome(True, it, r, "converged", trace,
                                      factorisations=self.factorisations)
             if r > 1e6 * max(r0, self.atol):
@@ -993,9 +993,10 @@ class Mechanics:
         finally:
             self.timings["extension"] = self.timings.get("extension", 0.0) + time.perf_counter() - t0
 
-    def _detach_lm(self) -> None:
-        """Stop extending: from here on the LM-only dofs keep the values of the failed
-        extension and carry nothing. The mechanics does not see them: the cavity volume
+    def detach_lm(self) -> None:
+        """Stop extending, where the extension cannot follow its boundary or its map folds
+        at a check point of a converged state whose elastomer is sound (the stepper): from
+        here on the LM-only dofs keep the values of the last extension and carry nothing. The mechanics does not see them: the cavity volume
         ∫ J over an LM cluster is a null Lagrangian, integrated exactly, so it and its
         derivatives depend on the LM boundary only, and the LM-only rows are identity rows of
         the Jacobian. Their cells are left out of the fold check (:meth:`min_det_f`); the
@@ -1087,7 +1088,7 @@ class Mechanics:
         mesh = self.ms.mesh
         n = mesh.topology.index_map(3).size_local
         cells = np.arange(n, dtype=np.int32)
-        if self.lm_detached:  # the LM cells carry a map no longer used (see _detach_lm)
+        if self.lm_detached:  # the LM cells carry a map no longer used (see detach_lm)
             if self._elastomer_cells is None:
                 el = self.ms.cell_tags.find(T.ELASTOMER)
                 self._elastomer_cells = el[el < n].astype(np.int32)
@@ -1097,7 +1098,7 @@ class Mechanics:
 
     def min_det_f(self) -> float:
         """Smallest det F over the cells' check points (see ``detF_expr``): all phases, or
-        the elastomer's cells alone once the LM interior is detached (:meth:`_detach_lm`)."""
+        the elastomer's cells alone once the LM interior is detached (:meth:`detach_lm`)."""
         per_cell = self._det_f_by_cell()
         return global_min(self.comm, float(np.min(per_cell)) if per_cell.size else np.inf)
 

@@ -60,6 +60,11 @@ def _easy(out) -> bool:
     return n <= 1 if n is not None else out.iterations <= 4
 
 
+def _can_detach(mech) -> bool:
+    return (bool(getattr(mech, "cavity", False)) and getattr(mech, "lm_remesh", False)
+            and not getattr(mech, "lm_detached", True))
+
+
 def advance(mech, lam_from: float, lam_to: float, history: list[float], *, min_increment: float,
             max_cutbacks: int, deadline: float | None = None, check=None) -> StepStats:
     """Drive ``mech`` from the accepted state at ``lam_from`` to ``lam_to`` (collective).
@@ -93,6 +98,12 @@ def advance(mech, lam_from: float, lam_to: float, history: list[float], *, min_i
             inverted = mech.min_det_f() <= 0.0
             if inverted:
                 fold = mech.fold_site()  # of the last folded attempt, before it is undone
+            if inverted and _can_detach(mech) and fold["phase"] == "liquid metal":
+                # only the LM cells' map folds, the elastomer is sound: as where the extension
+                # cannot follow, the LM interior leaves the mechanics and the electrostatics is
+                # remeshed (Mechanics.detach_lm)
+                mech.detach_lm()
+                inverted = mech.min_det_f() <= 0.0
         if out.converged and not inverted:
             mech.accept()
             history.append(target)

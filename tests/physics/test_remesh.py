@@ -80,6 +80,30 @@ def test_run_switches_to_remeshing_where_the_extension_fails(monkeypatch):
     assert "lm_remesh" not in ref.checks
 
 
+def test_a_fold_of_the_liquid_metal_map_alone_also_switches(monkeypatch):
+    """A converged state whose only folded cells are the liquid metal's (the extension passed
+    its own checks, but its map folds at a check point of the fold test) is not a failure of
+    the material: the run detaches the LM interior and remeshes, as where the extension fails,
+    and the mechanics is that of the run without the fold (here made by reporting a folded
+    LM cell beyond λ = 1.15)."""
+    s = spec(CHAIN, lambda_max=1.2, steps=2, h=0.6)
+    ref = run_scene(s)
+    min_det_f, fold_site = Mechanics.min_det_f, Mechanics.fold_site
+
+    def folded(self):
+        return not self.lm_detached and self.lam > 1.15
+
+    monkeypatch.setattr(Mechanics, "min_det_f",
+                        lambda self: -1e-3 if folded(self) else min_det_f(self))
+    monkeypatch.setattr(Mechanics, "fold_site", lambda self: (
+        {"det_f": -1e-3, "at": [1.0, 0.5, 0.0], "phase": "liquid metal"} if folded(self)
+        else fold_site(self)))
+    run = run_scene(s)
+    assert run.checks["lm_remesh"]["from_lambda"] == pytest.approx(1.1)
+    assert run.steps[-1].stress == pytest.approx(ref.steps[-1].stress, rel=1e-7)
+    assert abs(run.steps[-1].dR - ref.steps[-1].dR) < 5e-3
+
+
 def test_without_remeshing_the_run_fails_classified(monkeypatch):
     """``solver.lm_remesh: false`` keeps the old behaviour: ELEMENT_INVERTED, saying that
     the mechanics converged and the LM mesh could not follow."""
