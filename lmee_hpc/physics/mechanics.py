@@ -1083,8 +1083,9 @@ class Mechanics:
             force -= self.capillarity.preload.dot(compat.petsc_vec(self.w_react))
         return force
 
-    def _det_f_by_cell(self) -> np.ndarray:
-        """Smallest det F of each owned cell over its check points (see ``detF_expr``)."""
+    def _det_f_by_cell(self) -> tuple[np.ndarray, np.ndarray]:
+        """The owned cells checked and the smallest det F of each over its check points (see
+        ``detF_expr``)."""
         mesh = self.ms.mesh
         n = mesh.topology.index_map(3).size_local
         cells = np.arange(n, dtype=np.int32)
@@ -1094,12 +1095,13 @@ class Mechanics:
                 self._elastomer_cells = el[el < n].astype(np.int32)
             cells = self._elastomer_cells
         vals = compat.eval_expression(self.detF_expr, mesh, cells)
-        return np.min(vals.reshape(len(cells), -1), axis=1) if vals.size else np.zeros(0)
+        return cells, (np.min(vals.reshape(len(cells), -1), axis=1) if vals.size
+                       else np.zeros(0))
 
     def min_det_f(self) -> float:
         """Smallest det F over the cells' check points (see ``detF_expr``): all phases, or
         the elastomer's cells alone once the LM interior is detached (:meth:`detach_lm`)."""
-        per_cell = self._det_f_by_cell()
+        _, per_cell = self._det_f_by_cell()
         return global_min(self.comm, float(np.min(per_cell)) if per_cell.size else np.inf)
 
     def fold_site(self) -> dict:
@@ -1108,9 +1110,10 @@ class Mechanics:
         fold when a converged state has det F ≤ 0."""
         from dolfinx.mesh import compute_midpoints
 
-        per_cell = self._det_f_by_cell()
-        c = int(np.argmin(per_cell)) if per_cell.size else -1
-        local = (float(per_cell[c]) if c >= 0 else np.inf, self.comm.rank, c)
+        cells, per_cell = self._det_f_by_cell()
+        k = int(np.argmin(per_cell)) if per_cell.size else -1
+        c = int(cells[k]) if k >= 0 else -1  # a cell of the mesh (the checked ones may be a part)
+        local = (float(per_cell[k]) if k >= 0 else np.inf, self.comm.rank, c)
         v, rank, c = min(self.comm.allgather(local))
         at, phase = None, None
         if self.comm.rank == rank and c >= 0:

@@ -104,6 +104,24 @@ def test_a_fold_of_the_liquid_metal_map_alone_also_switches(monkeypatch):
     assert abs(run.steps[-1].dR - ref.steps[-1].dR) < 5e-3
 
 
+def test_after_detaching_the_fold_site_is_an_elastomer_cell():
+    """Once the LM interior is detached only the elastomer's cells are checked; the reported
+    most folded cell must be one of them, with the smallest det F of the check (its index had
+    been taken as a cell of the whole mesh, naming some other cell, often a liquid-metal one)."""
+    s = spec(CHAIN, h=0.6)
+    ms = build_mesh(build_scene(s.geometry), s.mesh, MPI.COMM_WORLD)
+    mech = Mechanics(ms)
+    try:
+        history = [1.0]
+        advance(mech, 1.0, 1.1, history, min_increment=1e-3, max_cutbacks=6)
+        mech.detach_lm()
+        site = mech.fold_site()
+        assert site["phase"] == "elastomer"
+        assert site["det_f"] == pytest.approx(mech.min_det_f(), rel=1e-12)
+    finally:
+        mech.destroy()
+
+
 def test_without_remeshing_the_run_fails_classified(monkeypatch):
     """``solver.lm_remesh: false`` keeps the old behaviour: ELEMENT_INVERTED, saying that
     the mechanics converged and the LM mesh could not follow."""
