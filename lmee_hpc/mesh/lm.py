@@ -424,7 +424,7 @@ def add_rims(occ, dimtags: list[tuple[int, int]], rings: list, gain
         out = _fuse_checked(occ, acc, [dt for sol in solids for dt in sol], vol + total,
                             FUSE_RTOL * vol + 4.0 * err + allow)
         if out is not None:
-            acc, vol = out, _mass(occ, out)
+            acc, vol = out
             built += [rings[k] for k in group]
             continue
         if len(group) > 1:
@@ -436,7 +436,7 @@ def add_rims(occ, dimtags: list[tuple[int, int]], rings: list, gain
                 nxt = _fuse_checked(occ, acc, solid, vol + g,
                                     FUSE_RTOL * vol + 4.0 * e + slack(ring, g))
                 if nxt is not None:
-                    acc, vol = nxt, _mass(occ, nxt)
+                    acc, vol = nxt
                     built.append(ring)
                     break
                 occ.remove(solid, recursive=True)
@@ -454,22 +454,22 @@ def _mass(occ, dimtags) -> float:
 
 
 def _fuse_checked(occ, obj, tool, want: float, tol: float):
-    """``obj`` ∪ ``tool`` if OCC's result has volume ``want`` (± ``tol``), else None; the inputs
-    are kept until the check has passed."""
+    """(``obj`` ∪ ``tool``, its measured volume) if OCC's result has volume ``want`` (± ``tol``),
+    else None; the inputs are kept until the check has passed."""
     try:
         out, _ = occ.fuse(obj, tool, removeObject=False, removeTool=False)
     except Exception as exc:  # OCC failures surface as bare Exceptions
         _log.info("rim fuse failed (%s)", exc)
         return None
     out = [dt for dt in out if dt[0] == 3]
-    got = sum(occ.getMass(*dt) for dt in out)
+    got = _mass(occ, out)
     if abs(got - want) > tol:
         _log.info("rim fuse gave volume %.9g, expected %.9g", got, want)
         occ.remove([dt for dt in out if dt not in obj and dt not in tool], recursive=True)
         return None
     keep = set(out)
     occ.remove([dt for dt in (*obj, *tool) if dt not in keep], recursive=True)
-    return out
+    return out, got
 
 
 def add_ring(occ, ring) -> list[tuple[int, int]]:
