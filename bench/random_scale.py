@@ -6,6 +6,7 @@
     .venv/bin/python bench/random_scale.py --L 8 --h 0.5 --mechanics direct   # reduced scene
     .venv/bin/python bench/random_scale.py --mesh-only --ranks 1              # meshing alone
     mpirun -n 2 .venv/bin/python bench/random_scale.py --child ...            # one run, JSON line
+    .venv/bin/python bench/random_scale.py --iterations 3.6,4,5,6.35,8 --h 0.5  # Krylov series
 
 Scene (default): penetrable monodisperse droplets in a cube L = 14 R at φ = 0.35, seed 0: 314
 placed, 225 on the current-carrying backbone (the default ``mechanics_droplets: backbone``),
@@ -42,7 +43,9 @@ def spec_data(args) -> dict:
                          "phi": args.phi, "seed": args.seed, "process": "penetrable",
                          "margin": args.margin},
             "loading": {"lambda_max": args.lambda_max, "steps": args.steps},
-            "mesh": {"h": args.h, "h_far": args.h_far},
+            "mesh": {"h": args.h, "h_far": args.h_far,
+                     **({} if getattr(args, "neck_fillet", None) is None
+                        else {"neck_fillet": args.neck_fillet})},
             "solver": {"mechanics": args.mechanics, "electro_degree": args.degree,
                        "timeout_s": None}}
 
@@ -97,6 +100,90 @@ def child(args) -> int:
                    mesh_stages=seen.get("stages", {}), mesh_info=seen.get("info", {}),
                    lm_mesh_rel_error=seen.get("volumes", {}).get("lm_mesh_rel_error"))
         print(json.dumps(out, default=str), flush=True)
+    return 0
+
+
+#: block-preconditioner variants of ``--iterations`` (options under the mechanics prefix)
+VARIANTS = {
+    "default": {},
+    "exact_u": {"fieldsplit_u_pc_type": "lu", "fieldsplit_u_pc_factor_mat_solver_type": "mumps"},
+    "gamg_sm4": {"fieldsplit_u_mg_levels_ksp_max_it": 4,
+                 "fieldsplit_u_mg_levels_ksp_chebyshev_esteig": "0,0.05,0,1.1"},
+    "hypre": {"fieldsplit_u_pc_type": "hypre", "fieldsplit_u_pc_hypre_type": "boomeramg",
+              "fieldsplit_u_pc_hypre_boomeramg_coarsen_type": "HMIS",
+              "fieldsplit_u_pc_hypre_boomeramg_interp_type": "ext+i",
+              "fieldsplit_u_pc_hypre_boomeramg_strong_threshold": 0.5,
+              "fieldsplit_u_pc_hypre_boomeramg_agg_nl": 1,
+              "fieldsplit_u_pc_hypre_boomeramg_nodal_coarsen": 4,
+              "fieldsplit_u_pc_hypre_boomeramg_vec_interp_variant": 2,
+              "fieldsplit_u_pc_hypre_boomeramg_P_max": 4},
+}
+
+
+def iterations(args) -> int:
+    """Krylov iterations of the first Newton correction (λ 1 → 1.05) of cubes of growing L with
+    the block preconditioner and each variant of ``--variants``: one solve for the residual and
+    one per liquid-metal cluster (X = A⁻¹B), from zero, to the solver's relative tolerance.
+    One rank, in this process; prints one line per cube and variant, then a table."""
+    os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+    from mpi4py import MPI
+    from petsc4py import PETSc
+
+    from lmee_hpc.geometry import build_scene
+    from lmee_hpc.mesh import build_mesh
+    from lmee_hpc.physics.mechanics import Mechanics
+    from lmee_hpc.spec import SceneSpec
+
+    rows = []
+    for L in (float(v) for v in args.iterations.split(",")):
+        args.L = L
+        spec = SceneSpec.model_validate(spec_data(args))
+        t0 = time.perf_counter()
+        scene = build_scene(spec.geometry)
+        ms = build_mesh(scene, spec.mesh, MPI.COMM_SELF)
+        t_mesh = time.perf_counter() - t0
+        meeting = sum(1 for r in ms.rims if r.rho > 0 and r.meets)
+        rounded = sum(1 for r in ms.rims if r.rho > 0)
+        for name in args.variants.split(","):
+            mech = Mechanics(ms, linear_solver="iterative")
+            opts = PETSc.Options()
+            prefix = mech.ksp.getOptionsPrefix()
+            for key, value in VARIANTS[name].items():
+                opts[f"{prefix}{key}"] = value
+            mech.ksp.setFromOptions()
+            mech.set_stretch(1.05)
+            mech.initial_guess(1.05, 1.0, None)
+            mech._assemble_residual()
+            mech._assemble_jacobian()
+            t1 = time.perf_counter()
+            mech.linear.set_operator(mech.A)
+            mech.ksp.setUp()
+            t_setup = time.perf_counter() - t1
+            its, secs = [], []
+            for b, x in [(mech.b, mech.dw), *zip(mech._B, mech._X)]:
+                t1 = time.perf_counter()
+                reason = mech.linear.solve(b, x)
+                secs.append(time.perf_counter() - t1)
+                n = mech.ksp.getIterationNumber()
+                its.append(n if reason > 0 else f"{n} (failed, reason {reason})")
+            row = dict(L=L, droplets=scene.n_droplets, rims=rounded, meeting=meeting,
+                       dofs=mech.dofs, kept=mech.linear.is_u.getSize() + mech.linear.is_p.getSize(),
+                       variant=name, its=its, setup_s=t_setup, solve_s=sum(secs), mesh_s=t_mesh)
+            print("  raw:", json.dumps(row), flush=True)
+            rows.append(row)
+            for key in VARIANTS[name]:
+                opts.delValue(f"{prefix}{key}")
+            mech.destroy()
+    names = args.variants.split(",")
+    print("\n| L/R | droplets | rims (meeting) | dofs (kept) | "
+          + " | ".join(f"{n}: its per solve, s" for n in names) + " |")
+    print("|---|---|---|---|" + "---|" * len(names))
+    for L in dict.fromkeys(r["L"] for r in rows):
+        sel = {r["variant"]: r for r in rows if r["L"] == L}
+        f = sel[names[0]]
+        cells = [f"{'/'.join(map(str, sel[n]['its']))}, {sel[n]['solve_s']:.1f}" for n in names]
+        print(f"| {L:g} | {f['droplets']} | {f['rims']} ({f['meeting']}) | "
+              f"{f['dofs']:,} ({f['kept']:,}) | " + " | ".join(cells) + " |")
     return 0
 
 
@@ -201,9 +288,17 @@ def main(argv=None) -> int:
     ap.add_argument("--degree", type=int, default=2, help="Lagrange degree of the potential")
     ap.add_argument("--ranks", default="1,2", help="rank counts to run, comma-separated")
     ap.add_argument("--mesh-only", action="store_true", help="place and mesh, no solves")
+    ap.add_argument("--iterations", metavar="L,L,…", help="Krylov iteration series over these "
+                    "cube edges (one rank; see iterations())")
+    ap.add_argument("--variants", default="default,exact_u",
+                    help=f"preconditioner variants of --iterations: {', '.join(VARIANTS)}")
+    ap.add_argument("--neck-fillet", type=float, default=None, help="rim radius ρ (R); "
+                    "default: the scene default, 0.15 R")
     args = ap.parse_args(argv)
     if args.child:
         return child(args)
+    if args.iterations:
+        return iterations(args)
 
     print(f"random_scale: L = {args.L:g} R, φ = {args.phi}, seed {args.seed}, margin "
           f"{args.margin:g} R, h = {args.h:g} R, h_far = {args.h_far:g} R, λ_max = "

@@ -1,5 +1,7 @@
 # A small link-law calibration that runs in about half an hour on one core (coarse mesh h = 0.4 R,
-# λ to 1.5 in 3 steps, 3 k × 5 θ = 15 runs); the fit holds back θ = 30° and 60°.
+# λ to 1.5 in 3 steps, 7 k × 5 θ = 35 runs); the fit holds back θ = 30° and 60°.
+# k reaches down to 0.3 because two links in three of the random clusters (penetrable
+# droplets at φ = 0.3–0.4) have k < 1.5: a law calibrated from k = 1.5 only is clamped there.
 #   lmee submit jobs/network-calibration-small.yaml && lmee submit jobs/network-contact-small.yaml
 #   nice -n 10 lmee worker --idle-exit
 #   lmee network fit --job network-calibration-small --job network-contact-small
@@ -11,5 +13,5 @@ mesh: {h: 0.4, neck_fillet: 0.15}
 solver: {mechanics: direct}
 sweep:
   grid:
-    k: [1.5, 1.7, 1.9]
+    k: [0.3, 0.6, 0.9, 1.2, 1.5, 1.7, 1.9]
     theta: [0, 30, 45, 60, 90]

@@ -19,6 +19,7 @@ Any miss raises :class:`MeshFailed` naming the check, rather than meshing garbag
 
 from __future__ import annotations
 
+import logging
 import math
 import time
 from dataclasses import dataclass, field
@@ -33,6 +34,8 @@ from ..spec.scene import MeshOptions
 from . import tags as T
 from .lm import CLEARANCE_OK, SEAM_OK, add_rims, fuse_cluster, sphere_frames
 from .refine import refine
+
+log = logging.getLogger(__name__)
 
 #: relative tolerance of the CAD volume checks (OCC's mass properties are accurate to ~1e-9).
 CAD_VOLUME_RTOL = 1e-6
@@ -173,10 +176,11 @@ def _mesh_sizes(gmsh, opts: MeshOptions, interface_surfaces: list[int], rings):
 
 
 def _build_model(gmsh, scene: Scene, opts: MeshOptions, lo, hi, rings: list, stages: dict,
-                 info: dict) -> tuple[dict, list[int]]:
+                 info: dict, centre_planes: bool = False) -> tuple[dict, list[int]]:
     """Build and mesh the CAD model on this rank; returns (volumes, LM cluster tags).
 
     ``rings`` (the planned rims, one per link) is updated in place where OCC needed a smaller ρ.
+    ``centre_planes``: see :func:`~lmee_hpc.mesh.lm.sphere_frames`.
     """
     occ = gmsh.model.occ
     t0 = time.perf_counter()
@@ -189,7 +193,8 @@ def _build_model(gmsh, scene: Scene, opts: MeshOptions, lo, hi, rings: list, sta
         expected_clusters = [None]
     else:
         frames = sphere_frames(scene.centres, scene.radii, scene.links, lo, hi,
-                               seam_ok=CLEARANCE_OK if scene.family == "random" else SEAM_OK)
+                               seam_ok=CLEARANCE_OK if scene.family == "random" else SEAM_OK,
+                               centre_planes=centre_planes)
         info["rotated_spheres"] = frames.rotated
         info["fuse_retries"] = 0
         from ..geometry.rims import ring_gain
@@ -333,7 +338,25 @@ def build_mesh(scene: Scene, opts: MeshOptions, comm: MPI.Comm = MPI.COMM_WORLD)
         if comm.rank == 0:
             try:
                 rings = plan_scene_rims(scene, opts)
-                vols, lm_tags = _build_model(gmsh, scene, opts, lo, hi, rings, stages, info)
+                try:
+                    vols, lm_tags = _build_model(gmsh, scene, opts, lo, hi, rings, stages, info)
+                except MeshFailed as exc:
+                    if exc.context.get("check") != "LM volume" or not mirror:
+                        raise
+                    # A rotated sphere may put a pole or its seam on a mirror plane, which the
+                    # clip then cuts through: two nearly coincident droplets (pair, k = 0.3,
+                    # θ = 30° and 90°) came out 5e-5 off the analytic union, with the mirror
+                    # plane z = 0 counted in the choice of frames exactly.
+                    log.info("mesh: %s; building again with the mirror planes in the choice "
+                             "of sphere frames", exc.message)
+                    gmsh.clear()
+                    gmsh.model.add("scene")
+                    rings = plan_scene_rims(scene, opts)
+                    stages.clear()
+                    info.clear()
+                    info["frame_retry"] = 1
+                    vols, lm_tags = _build_model(gmsh, scene, opts, lo, hi, rings, stages, info,
+                                                 centre_planes=True)
             except MeshFailed as exc:
                 err = exc
             except Exception as exc:  # OCC boolean failures surface as generic exceptions

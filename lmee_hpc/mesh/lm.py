@@ -100,8 +100,10 @@ class SphereFrames:
     rotated: int = 0
 
 
-def _circles(c: np.ndarray, r: float, nc: np.ndarray, nr: np.ndarray, lo, hi):
-    """Cap axes (m, 3) and angular radii (m,) of the circles on one sphere."""
+def _circles(c: np.ndarray, r: float, nc: np.ndarray, nr: np.ndarray, lo, hi,
+             centre_planes: bool = False):
+    """Cap axes (m, 3) and angular radii (m,) of the circles on one sphere (faces through its
+    centre as great circles only if ``centre_planes``)."""
     axes, theta = [], []
     if len(nr):
         dv = nc - c
@@ -111,7 +113,7 @@ def _circles(c: np.ndarray, r: float, nc: np.ndarray, nr: np.ndarray, lo, hi):
     for k in range(3):
         for h, sign in ((lo[k], -1.0), (hi[k], 1.0)):
             t = sign * (h - c[k]) / r
-            if -1.0 < t < 1.0 and abs(t) > _CENTRE_PLANE:
+            if -1.0 < t < 1.0 and (centre_planes or abs(t) > _CENTRE_PLANE):
                 e = np.zeros(3)
                 e[k] = sign
                 axes.append(e[None, :])
@@ -139,7 +141,7 @@ def _seam_clearance(e: np.ndarray, s: np.ndarray, a: np.ndarray, th: np.ndarray)
 
 
 def sphere_frames(centres: np.ndarray, radii: np.ndarray, links: np.ndarray, lo, hi,
-                  seam_ok: float = SEAM_OK) -> SphereFrames:
+                  seam_ok: float = SEAM_OK, centre_planes: bool = False) -> SphereFrames:
     """Orientation of every sphere by the rule of the module docstring.
 
     Args:
@@ -148,6 +150,10 @@ def sphere_frames(centres: np.ndarray, radii: np.ndarray, links: np.ndarray, lo,
         lo, hi: box corners (faces that cut a sphere count as circles).
         seam_ok: seam clearance (rad) that keeps the default orientation (:data:`SEAM_OK`;
             random clusters use :data:`CLEARANCE_OK`).
+        centre_planes: count faces through a sphere's centre (mirror planes) as great circles
+            too, in the choice of a rotated sphere's frame (the mesher's retry; see
+            :func:`lmee_hpc.mesh.build.build_mesh`). The default orientation is judged
+            without them either way.
     """
     n = len(radii)
     nbrs: list[list[int]] = [[] for _ in range(n)]
@@ -165,6 +171,8 @@ def sphere_frames(centres: np.ndarray, radii: np.ndarray, links: np.ndarray, lo,
         pole_d = float(_pole_clearance(ez[None, :], a, th)[0])
         seam_d = _seam_clearance(ez, ex, a, th)
         default = min(pole_d, seam_d)
+        if centre_planes:
+            a, th = _circles(centres[i], radii[i], centres[nb], radii[nb], lo, hi, True)
         pole = _pole_clearance(_AXES, a, th)
         cands = []
         for k in np.argsort(-pole, kind="stable")[:8]:

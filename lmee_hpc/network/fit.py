@@ -14,7 +14,8 @@ Two candidate laws for f are fitted and compared on held-back runs:
 * **table**: multilinear interpolation on the grid of calibrated (k, θ, q, ρ, λ) values (axes
   with one value are held fixed and recorded in ``fixed``); it needs the full grid;
 * **form**: ln f = Σₘ (λ − 1)ᵐ·(a₀ₘ + a₁ₘk + (a₂ₘ + a₃ₘk)c + (a₄ₘ + a₅ₘk)c²), m = 1, 2,
-  c = cos²θ (12 coefficients by linear least squares; smooth in k and θ, exact at λ = 1).
+  c = cos²θ (12 coefficients by linear least squares; smooth in k and θ, exact at λ = 1);
+  with :data:`QUADRATIC_K` or more k values each bracket gains a k² term (18 coefficients).
 
 Held-back runs (``hold_back``, default: every interior θ value at an odd position of the sorted
 θ list) are left out of a first fit of each kind; the relative error |f_law/f_FE − 1| at them is
@@ -45,6 +46,8 @@ from .law import AXES, LinkState, TableLaw, contact_proxy
 __all__ = ["CalPoint", "FitReport", "calibration_points", "fit_law", "form_eval"]
 
 _VARY = ("k", "theta", "ratio", "rho")
+#: the fitted form is quadratic in k when the calibration has at least this many k values
+QUADRATIC_K = 5
 
 
 @dataclass(frozen=True)
@@ -100,22 +103,29 @@ def calibration_points(store, jobs) -> tuple[list[str], list[CalPoint]]:
 
 
 def form_eval(coef, k, theta, lam) -> np.ndarray:
-    """f of the fitted form (module docstring) for arrays k, θ (degrees) and a scalar λ."""
-    x = _form_basis(np.asarray(k, float), np.asarray(theta, float))
-    a = np.asarray(coef, float).reshape(2, x.shape[1])
+    """f of the fitted form (module docstring) for arrays k, θ (degrees) and a scalar λ
+    (12 coefficients: linear in k; 18: quadratic in k)."""
+    coef = np.asarray(coef, float)
+    x = _form_basis(np.asarray(k, float), np.asarray(theta, float), quadratic=coef.size == 18)
+    a = coef.reshape(2, x.shape[1])
     t = lam - 1.0
     return np.exp(t * (x @ a[0]) + t * t * (x @ a[1]))
 
 
-def _form_basis(k, theta):
+def _form_basis(k, theta, quadratic: bool = False):
     c = np.cos(np.radians(theta)) ** 2
-    return np.column_stack([np.ones_like(k), k, c, k * c, c * c, k * c * c])
+    powers = (np.ones_like(k), k, k * k) if quadratic else (np.ones_like(k), k)
+    return np.column_stack([kp * cp for cp in (np.ones_like(c), c, c * c) for kp in powers])
 
 
 def _fit_form(pts: list[CalPoint]) -> list[float]:
+    # quadratic in k once the calibration has the k values to fix it (k from 0.3 to 1.9:
+    # the link law is not linear in k over that range)
+    quadratic = len({p.params["k"] for p in pts}) >= QUADRATIC_K
     rows, y = [], []
     for p in pts:
-        b = _form_basis(np.array([p.params["k"]]), np.array([p.params["theta"]]))[0]
+        b = _form_basis(np.array([p.params["k"]]), np.array([p.params["theta"]]),
+                        quadratic)[0]
         for lam, f in zip(p.lam, p.f):
             t = lam - 1.0
             rows.append(np.concatenate([t * b, t * t * b]))

@@ -205,6 +205,11 @@ class CustomGeometry(_Geometry):
         return self
 
 
+#: smallest spacing of a pair scene: below it the two droplets nearly coincide and the link has
+#: no length to measure (the random clusters have k ≥ 0.26)
+PAIR_K_MIN = 0.2
+
+
 class PairGeometry(_Geometry):
     """Two linked droplets at angle θ in a box, with terminals at their mid-planes: one link of
     the network model (lmee_hpc.geometry.pair); its Ω is that link's resistance."""
@@ -220,10 +225,24 @@ class PairGeometry(_Geometry):
     @field_validator("k")
     @classmethod
     def _k(cls, v):
-        if not 1.0 <= v < 2.0:
-            raise ValueError(f"k = {v}: the pair scene needs 1 ≤ k < 2 (its mid-plane "
-                             "terminals must not reach into the other droplet)")
+        if not PAIR_K_MIN <= v < 2.0:
+            raise ValueError(f"k = {v}: the pair scene needs {PAIR_K_MIN} ≤ k < 2")
         return v
+
+    @model_validator(mode="after")
+    def _neck_between_terminals(self):
+        # The terminals are the half-droplets behind droplet 0's and beyond droplet 1's
+        # mid-plane. Their half-spaces are disjoint for any d > 0, and for q = 1 all of the
+        # union between the planes is the link. For q < 1 the neck circle, at distance
+        # (d² + 1 − q²)/(2d) from centre 0, must lie before droplet 1's mid-plane: d² > 1 − q².
+        q = self.ratio
+        d = self.k * 0.5 * (1.0 + q)
+        if d * d <= 1.0 - q * q + 1e-9:
+            raise ValueError(f"k = {self.k}, ratio = {q}: the neck circle of the pair lies at or "
+                             "beyond the smaller droplet's mid-plane (its terminal); the pair "
+                             f"needs a centre distance k·(1 + q)/2 > √(1 − q²), i.e. "
+                             f"k > {2.0 * math.sqrt(1.0 - q * q) / (1.0 + q):.4g}")
+        return self
 
 
 class ContactGeometry(_Geometry):

@@ -112,3 +112,29 @@ def test_submit_refuses_an_unknown_link_law(tmp_path):
     out = lmee("submit", job, "--db", f"sqlite:///{tmp_path / 'x.db'}")
     assert out.returncode == 2 and "solver.link_law" in out.stderr
     assert "law-0123456789abcdef" in out.stderr
+
+
+def test_the_form_turns_quadratic_in_k_over_a_wide_calibration():
+    """Seven k values from 0.3 to 1.9 (the range of the random clusters' links): the fitted
+    form gains k² terms and then represents a law quadratic in k exactly; a law linear in k
+    keeps the 12-coefficient form (and old stored laws evaluate as before)."""
+    from lmee_hpc.network.fit import QUADRATIC_K, CalPoint, _fit_form, form_eval
+
+    def law(k, theta, lam):
+        c = math.cos(math.radians(theta)) ** 2
+        return math.exp((lam - 1) * (0.4 + 0.9 * k - 0.6 * k * k + 1.2 * c * (1 - 0.2 * k * k))
+                        + (lam - 1) ** 2 * (0.1 * k * k - 0.3 * c))
+
+    lams = (1.1, 1.3, 1.5)
+    ks = (0.3, 0.6, 0.9, 1.2, 1.5, 1.7, 1.9)
+    assert len(ks) >= QUADRATIC_K
+    pts = [CalPoint(f"{k}-{t}", "pair", {"k": k, "theta": t, "ratio": 1.0, "rho": 0.15}, 1.0,
+                    lams, tuple(law(k, t, lam) for lam in lams))
+           for k in ks for t in (0, 30, 45, 60, 90)]
+    coef = _fit_form(pts)
+    assert len(coef) == 18
+    for k, t in ((0.45, 20.0), (1.8, 75.0)):
+        assert form_eval(coef, np.array([k]), np.array([t]), 1.4)[0] == pytest.approx(
+            law(k, t, 1.4), rel=1e-10)
+    few = [p for p in pts if p.params["k"] in (1.5, 1.7, 1.9)]
+    assert len(_fit_form(few)) == 12

@@ -81,6 +81,34 @@ def test_sphere_frames_rotate_only_where_needed():
             assert abs(np.linalg.norm(e) - 1) < 1e-12 and abs(e @ s_) < 1e-12
 
 
+def test_a_clip_through_a_rotated_pole_is_built_again_with_the_mirror_plane_in_the_frames():
+    """Two nearly coincident droplets (pair, k = 0.3, θ = 30°): their neck circle is almost a
+    great circle, both spheres turn, and in the frames chosen without the mirror plane z = 0
+    the clipped solid came out 4.8e-5 off the analytic union (the check allows 1e-5). The
+    mesher builds it again with the plane counted, and the volume is exact."""
+    from lmee_hpc.geometry import build_scene
+    from lmee_hpc.mesh import build_mesh
+    from lmee_hpc.mesh.lm import sphere_frames
+    from lmee_hpc.spec import SceneSpec
+
+    spec = SceneSpec.model_validate({"geometry": {"family": "pair", "k": 0.3, "theta": 30.0,
+                                                  "gap": 1.0, "margin": 1.0},
+                                     "mesh": {"h": 0.6}, "loading": {"lambda_max": 1.0}})
+    scene = build_scene(spec.geometry)
+    mirror, lo, hi = scene.reduced_box("auto")
+    assert mirror == ("z",)
+    plain = sphere_frames(scene.centres, scene.radii, scene.links, lo, hi)
+    planes = sphere_frames(scene.centres, scene.radii, scene.links, lo, hi, centre_planes=True)
+    assert plain.rotated == planes.rotated == 2
+    for f in planes.frames:  # the chosen pole keeps clear of the plane's great circle
+        assert abs(f[0][0][2]) > 0.2
+    ms = build_mesh(scene, spec.mesh, MPI.COMM_WORLD)
+    # gmsh 4.8 / OCCT 7.6 (Debian 12) needs the second build; another OCCT may not
+    assert ms.info.get("frame_retry", 0) in (0, 1)
+    v = ms.volumes
+    assert abs(v["lm_cad"] - v["lm_exact"]) < 1e-6 * v["lm_exact"]
+
+
 def test_fuse_with_a_separate_droplet_in_the_batch_counts_it_once():
     """gmsh 4.8 returns a solid the fuse leaves unchanged twice; the fuser keeps one."""
     from lmee_hpc.geometry.volume import union_volume

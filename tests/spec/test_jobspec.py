@@ -116,6 +116,8 @@ BAD = [
     ({"geometry": {"family": "custom", "centres": []}}, "geometry.centres"),
     ({"geometry": {"family": "custom", "centres": [[0, 0]]}}, "geometry.centres[0]"),
     ({"geometry": {"family": "custom", "centres": [[0, 0, 0]], "radii": [1, 2]}}, "radii"),
+    ({"geometry": {"family": "pair", "k": 0.1}}, "geometry.k"),
+    ({"geometry": {"family": "pair", "k": 0.9, "ratio": 0.5}}, "k > 1.155"),
     ({"loading": {"lambda_max": 0}}, "loading.lambda_max"),
     ({"loading": {"lambda_max": -1.5}}, "loading.lambda_max"),
     ({"loading": {"steps": 0}}, "loading.steps"),
