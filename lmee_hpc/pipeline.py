@@ -511,12 +511,17 @@ def _locate_mode(mech, scene, rims=()) -> dict:
         share = mode["near_necks"]
         where += (f", {dist:.2f} R from the neck circle of droplets {i} and {j}, with "
                   f"{share:.0%} of it within {mech.NECK_BAND} R of neck circles")
-        rho = next((r.rho for r in rims if {r.i, r.j} == {i, j}), 0.0)
+        ring = next((r for r in rims if {r.i, r.j} == {i, j}), None)
+        rho = ring.rho if ring is not None else 0.0
+        planned = getattr(ring, "reason", "") if ring is not None else ""
         if share >= 0.5 and rho > 0.0:
             where += (f": the elastomer around that neck gives way (its rim is rounded, "
                       f"ρ = {rho:.3g} R, so this is not the sharp-edge mode; whether it moves "
                       "with finer neck cells, mesh.neck_refinement, tells a physical loss of "
                       "stability from a discretisation one)")
+        elif share >= 0.5 and planned:
+            where += (": a mode of a sharp neck edge, whose onset depends on the cells there; "
+                      f"this neck has no rim ({planned})")
         elif share >= 0.5:
             where += (": a mode of the sharp neck edges, whose onset depends on the cells "
                       "there; rounded necks (mesh.neck_fillet) remove that edge")

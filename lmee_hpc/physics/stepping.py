@@ -24,17 +24,28 @@ class StepStats:
 
 
 def _all_rounded(mech) -> bool:
-    """Whether the meshed scene has necks and every one of them is rounded."""
+    """Whether the meshed scene has necks and every one that can take a rim is rounded: a neck
+    left sharp by the rim plan (a shallow crease, or no room for a rim) carries its reason, one
+    sharp by ``mesh.neck_fillet: 0`` has none."""
     rims = getattr(getattr(mech, "ms", None), "rims", ()) or ()
-    return bool(rims) and all(r.rho > 0.0 for r in rims)
+    return bool(rims) and all(r.rho > 0.0 or getattr(r, "reason", "") for r in rims)
+
+
+def _sharp_by_plan(mech) -> int:
+    rims = getattr(getattr(mech, "ms", None), "rims", ()) or ()
+    return sum(1 for r in rims if r.rho <= 0.0 and getattr(r, "reason", ""))
 
 
 def _remedies(mech) -> str:
     """What to change when cells fold: sharp necks first; where every neck is already rounded,
     the cells at the necks or the stretch."""
     if _all_rounded(mech):
-        return ("every neck is rounded already: refine the mesh at the necks "
-                "(mesh.neck_refinement, or a smaller mesh.h) or lower lambda_max")
+        n = _sharp_by_plan(mech)
+        what = ("every neck is rounded already" if not n else
+                f"every neck that can take a rim is rounded already ({n} cannot: neck_rims "
+                "says why)")
+        return (f"{what}: refine the mesh at the necks (mesh.neck_refinement, or a smaller "
+                "mesh.h) or lower lambda_max")
     return ("round the necks (mesh.neck_fillet), refine the mesh at necks "
             "(mesh.neck_refinement) or lower lambda_max")
 

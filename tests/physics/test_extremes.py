@@ -113,6 +113,12 @@ def test_folding_advice_names_what_is_left_to_change():
     assert "rounded already" in rounded
     assert "mesh.neck_fillet" in _remedies(mech(0.15, 0.0))
     assert "mesh.neck_fillet" in _remedies(SimpleNamespace())  # no mesh information: both
+    # a neck the rim plan left sharp (a shallow crease here) is not one to round
+    planned = SimpleNamespace(ms=SimpleNamespace(rims=[
+        SimpleNamespace(rho=0.15, reason=""),
+        SimpleNamespace(rho=0.0, reason="no rim: the crease turns by 20.0° only")]))
+    text = _remedies(planned)
+    assert "neck_fillet" not in text and "1 cannot" in text and "rounded already" in text
 
 
 def test_a_fold_says_where_it_is():

@@ -72,3 +72,8 @@ def test_mode_message_says_whether_the_neck_is_rounded():
     round_ = _locate_mode(mech, scene, [make_ring(0, 1, centres[0], centres[1], 1.0, 1.0, 0.12)])
     assert "sharp" not in round_["where"].replace("not the sharp-edge", "")
     assert "ρ = 0.12 R" in round_["where"]
+    # a neck the rim plan left sharp gives the plan's reason, not the advice to round it
+    why = "no rim: the crease turns by 20.0° only"
+    planned = _locate_mode(mech, scene, [make_ring(0, 1, centres[0], centres[1], 1.0, 1.0, 0.0,
+                                                   why)])
+    assert why in planned["where"] and "neck_fillet" not in planned["where"]
