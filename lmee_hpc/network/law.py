@@ -30,8 +30,10 @@ Two laws exist:
   interpolation or a fitted form (:mod:`.fit`), whichever reproduces the runs better.
 
 Every law also states its own accuracy (:meth:`LinkLaw.relative_error`): the RMS and worst
-relative error of f at the calibration points (0 claimed for the affine law, which is an
-idealisation, not a fit; its model error is measured against the finite elements in the docs).
+relative error of f at the calibration points; for a table, which reproduces those exactly, at
+the held-back points of its coarser first fit (an upper estimate of how well the full grid
+interpolates). 0 is claimed for the affine law, which is an idealisation, not a fit; its model
+error is measured against the finite elements in the docs.
 """
 
 from __future__ import annotations
@@ -253,7 +255,13 @@ class TableLaw(LinkLaw):
         return float(self.contact.get("scale", 1.0)) if self.contact else 1.0
 
     def relative_error(self, lam):
+        # A table reproduces its own grid exactly (calibration error 0 by construction): its
+        # error is how well it interpolates, the held-back error. A form's is its calibration
+        # error (the held-back one of the same form is of the same size).
         cal = self.errors.get("calibration", {})
+        held = self.errors.get("held_back", {})
+        if self.kind == "table" and held.get("lam"):
+            cal = held
         if not cal.get("lam"):
             return {"rms": math.nan, "max": math.nan}
         lams = np.asarray(cal["lam"], float)

@@ -138,3 +138,22 @@ def test_the_form_turns_quadratic_in_k_over_a_wide_calibration():
             law(k, t, 1.4), rel=1e-10)
     few = [p for p in pts if p.params["k"] in (1.5, 1.7, 1.9)]
     assert len(_fit_form(few)) == 12
+
+
+def test_a_table_law_states_its_held_back_error_not_its_zero_calibration_error():
+    """A table reproduces its grid exactly, so its calibration error is 0 by construction; the
+    error it states (what a network run propagates) is the held-back one. A form states its
+    calibration error."""
+    from lmee_hpc.network.law import TableLaw
+
+    errors = {"calibration": {"lam": [1.25, 1.5], "rms": [0.0, 0.0], "max": [0.0, 0.0]},
+              "held_back": {"lam": [1.25, 1.5], "rms": [0.02, 0.06], "max": [0.05, 0.12]}}
+    table = TableLaw(kind="table", axes={"k": [1.5, 1.9], "theta": [0.0, 90.0],
+                                         "lam": [1.25, 1.5]},
+                     values=np.ones((2, 2, 2)).tolist(), errors=errors)
+    assert table.relative_error(1.5) == {"rms": pytest.approx(0.06), "max": pytest.approx(0.12)}
+    assert table.relative_error(1.375)["rms"] == pytest.approx(0.04)
+    form = TableLaw(kind="form", axes=table.axes, values=[0.0] * 12,
+                    errors={**errors, "calibration": {"lam": [1.25, 1.5], "rms": [0.01, 0.02],
+                                                      "max": [0.02, 0.03]}})
+    assert form.relative_error(1.5)["rms"] == pytest.approx(0.02)
