@@ -512,8 +512,7 @@ def _locate_mode(mech, scene, rims=()) -> dict:
         where += (f", {dist:.2f} R from the neck circle of droplets {i} and {j}, with "
                   f"{share:.0%} of it within {mech.NECK_BAND} R of neck circles")
         ring = next((r for r in rims if {r.i, r.j} == {i, j}), None)
-        rho = ring.rho if ring is not None else 0.0
-        planned = getattr(ring, "reason", "") if ring is not None else ""
+        rho, planned = getattr(ring, "rho", 0.0), getattr(ring, "reason", "")
         if share >= 0.5 and rho > 0.0:
             where += (f": the elastomer around that neck gives way (its rim is rounded, "
                       f"ρ = {rho:.3g} R, so this is not the sharp-edge mode; whether it moves "

@@ -23,17 +23,20 @@ class StepStats:
     substeps: int
 
 
+def _rims(mech) -> tuple:
+    return getattr(getattr(mech, "ms", None), "rims", ()) or ()
+
+
 def _all_rounded(mech) -> bool:
     """Whether the meshed scene has necks and every one that can take a rim is rounded: a neck
     left sharp by the rim plan (a shallow crease, or no room for a rim) carries its reason, one
     sharp by ``mesh.neck_fillet: 0`` has none."""
-    rims = getattr(getattr(mech, "ms", None), "rims", ()) or ()
+    rims = _rims(mech)
     return bool(rims) and all(r.rho > 0.0 or getattr(r, "reason", "") for r in rims)
 
 
 def _sharp_by_plan(mech) -> int:
-    rims = getattr(getattr(mech, "ms", None), "rims", ()) or ()
-    return sum(1 for r in rims if r.rho <= 0.0 and getattr(r, "reason", ""))
+    return sum(1 for r in _rims(mech) if r.rho <= 0.0 and getattr(r, "reason", ""))
 
 
 def _remedies(mech) -> str:
