@@ -92,16 +92,72 @@ def laws(fmt: FormatOpt = "table", db: DbOpt = None) -> None:
 @network_app.command("show")
 @handle_errors
 def show(law_id: str, db: DbOpt = None) -> None:
-    """One stored law as JSON (axes, values, errors by λ, provenance)."""
+    """One stored law as JSON (axes, values, errors by λ, provenance) with its stored
+    validations against the finite elements (lmee network validate); LAW_ID ``affine`` shows
+    the affine law's."""
+    from ..network.model import resolve_law
     from ..network.store import load_law
+    from ..network.validate import list_validations
     from ..store import open_store
     from ..store.queue import NotFound
 
     store = open_store(db, create=False)
     try:
-        law = load_law(law_id, store=store)
+        law = resolve_law("affine") if law_id == "affine" else load_law(law_id, store=store)
+        validations = list_validations(store, law_id)
     finally:
         store.dispose()
     if law is None:
         raise NotFound(f"no stored link law {law_id!r} (see lmee network laws)")
-    print_json({"law_id": law.law_id, **law.to_dict()})
+    print_json({"law_id": law.law_id, **law.to_dict(), "validations": validations})
+
+
+@network_app.command("validate")
+@handle_errors
+def validate(job: Annotated[list[str], typer.Option(
+                 "--job", "-j", help="job whose finished finite-element runs are the reference "
+                                     "(name or id); repeatable")],
+             law: Annotated[str, typer.Option(help="the law: affine or a stored law id")],
+             dry_run: Annotated[bool, typer.Option("--dry-run", help="compare and report, store "
+                                                                     "nothing")] = False,
+             fmt: FormatOpt = "table", db: DbOpt = None) -> None:
+    """Run the network model with LAW on the scenes of the finished finite-element runs of the
+    jobs, compare run by run (ΔΩ/Ω0 at λ = 1.1…1.5, Ω0, G), print the differences per family
+    and store them: network runs with LAW then take their error estimate from them."""
+    from ..network.model import resolve_law
+    from ..network.validate import LAMS, compare, save_validation, summarise
+    from ..store import open_store
+
+    store = open_store(db, create=False)
+    try:
+        law_id = resolve_law(law, store).law_id
+        rows = compare(store, job, law_id)
+        if not rows:
+            raise typer.BadParameter("no finished finite-element run of a percolating scene in "
+                                     f"{', '.join(job)}", param_hint="--job")
+        summary = summarise(rows)
+        ids = {} if dry_run else {fam: save_validation(store, law_id, fam, st)
+                                 for fam, st in summary.items()}
+    finally:
+        store.dispose()
+    out = []
+    for fam, st in summary.items():
+        d = {"family": fam, "law": law_id, "runs": len(st["runs"]),
+             "droplets": "–".join(str(v) for v in st["droplets"]),
+             "validation_id": ids.get(fam, "(not stored)")}
+        for lam in LAMS:
+            m = st["dR"].get(f"{lam:g}")
+            if m:
+                d[f"dR({lam:g}) bias/rms/worst"] = (f"{m['bias']:+.3f}/{m['rms']:.3f}/"
+                                                    f"{m['worst']:.3f}")
+        for key, label, f in (("omega0_rel", "Ω0 rel. bias/rms/worst", "{:+.1%}/{:.1%}/{:.1%}"),
+                              ("G", "G bias/rms/worst", "{:+.3f}/{:.3f}/{:.3f}")):
+            m = st[key]
+            if m["n"]:
+                d[label] = f.format(m["bias"], m["rms"], m["worst"])
+        out.append(d)
+    cols = list(dict.fromkeys(k for d in out for k in d))
+    if fmt == "json":
+        print_json({"summary": summary, "validation_ids": ids, "runs": rows})
+    else:
+        emit(out, cols, fmt, cols)

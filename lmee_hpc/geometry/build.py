@@ -9,7 +9,7 @@ Steps for a droplet family (all lengths in R):
    plane of the droplet set, if there is one, is y = 0 or z = 0);
 3. degeneracy check (:func:`check_degenerate`), then the near-tangent rule (:mod:`.nearcontact`),
    then the checks again, and a check that every intended link still overlaps;
-4. the overlap graph, the path of least resistance and its statistics (:mod:`.graph`);
+4. the overlap graph, the path of least resistance and its statistics (:mod:`lmee_hpc.geometry.graph`);
 5. the box: x ∈ [0, L]; laterally the droplets' bounding box extended by ``margin``;
 6. the mirror planes, tested numerically (centre set invariant under y → −y or z → −z, 1e-9).
 

@@ -2,8 +2,8 @@
 
 ``solver.model: network``. The droplets are the finite-element scene's (deterministic families,
 custom centres, random clusters with the sequential process) or the Boolean model of
-:mod:`.graph` (``placement: boolean``). Each link is a resistor whose law (:mod:`.law`) is
-evaluated at the link's reference state and the macroscopic stretch λ.
+:mod:`lmee_hpc.network.graph` (``placement: boolean``). Each link is a resistor whose law
+(:mod:`.law`) is evaluated at the link's reference state and the macroscopic stretch λ.
 
 **Affine centres.** The centres follow the macroscopic incompressible stretch,
 x → (λx, λ^−1/2 y, λ^−1/2 z): every link sees the far-field stretch of the sample, and its
@@ -14,7 +14,11 @@ their common pressure, and the interaction of neighbouring necks and of the elec
 the necks near them. The network topology does not change with λ (necks neither open nor close;
 the finite elements keep them too).
 
-**Error estimate** (``error_method``): with a calibrated law, ``law_fit_propagation``: the law's
+**Error estimate** (``error_method``): where the law has a stored validation on the scene's
+family (``lmee network validate``, :mod:`.validate`), ``validated_discrepancy``: the RMS difference
+from the finite elements measured there, for Ω0, ΔΩ/Ω0 at λ_max and G (the record's ``errors``).
+Otherwise the law's own estimate of ΔΩ/Ω0 at λ_max only: with a calibrated law,
+``law_fit_propagation``: the law's
 relative RMS error ε(λ) of f at the calibration points, propagated to Ω(λ)/Ω0 with Tellegen's
 power shares wₑ (:mod:`.kirchhoff`): δ(Ω/Ω0)/(Ω/Ω0) = ε(λ) Σwₑ = ε(λ) when the errors of all links
 are alike (the estimate stored), ε(λ)·√(Σwₑ²) when independent (in ``error_detail``). With the
@@ -116,27 +120,33 @@ class _EshelbyLaw(AffineLaw):
         return np.exp(np.clip(eshelby_gauge(k, st.theta), -5.0, 5.0) * (lam - 1.0))
 
 
-def resolve_law(name: str) -> LinkLaw:
+def resolve_law(name: str, store=None) -> LinkLaw:
     """The law a spec names: ``affine`` or the id of a law stored by ``lmee network fit``
-    (looked up in the database of ``$LMEE_DB``, which a worker sets to its own)."""
+    (looked up in ``store``, else in the database of ``$LMEE_DB``, which a worker sets to its
+    own)."""
     if name == "affine":
         return AffineLaw()
     from .store import load_law
-    law = load_law(name)
+    law = load_law(name, store=store)
     if law is None:
         raise SpecInvalid(f"solver.link_law: no stored link law '{name}' (see `lmee network "
                           "laws`)")
     return law
 
 
-def run_network(spec, comm=None, progress=None) -> RunResult:
-    """Run one scene with the network model (collective: rank 0 computes, all ranks return it)."""
+def run_network(spec, comm=None, progress=None, store=None, validated: bool = True
+                ) -> RunResult:
+    """Run one scene with the network model (collective: rank 0 computes, all ranks return it).
+
+    ``store``: the database of stored laws and validations (default ``$LMEE_DB``, if set).
+    ``validated``: take the error estimate from the law's stored validation on the scene's
+    family where there is one (:mod:`.validate`); False keeps the law's own estimate only."""
     reset_peak()
     if comm is not None and comm.size > 1:
         res, err = None, None
         if comm.rank == 0:
             try:
-                res = _run(spec, progress)
+                res = _run(spec, progress, store, validated)
             except Exception as exc:  # re-raised on every rank
                 err = exc
         res, err = comm.bcast((res, err), root=0)
@@ -144,10 +154,28 @@ def run_network(spec, comm=None, progress=None) -> RunResult:
             raise err
         res.ranks = comm.size
         return res
-    return _run(spec, progress)
+    return _run(spec, progress, store, validated)
 
 
-def _run(spec, progress) -> RunResult:
+def _validation(law_id: str, family: str, store):
+    """The newest stored validation of the law on the family, or None (no database given and
+    no ``$LMEE_DB``, or none stored)."""
+    import os
+
+    from .validate import latest_validation
+    if store is not None:
+        return latest_validation(store, law_id, family)
+    if not os.environ.get("LMEE_DB"):
+        return None
+    from ..store.engine import open_store
+    own = open_store(None, create=False)
+    try:
+        return latest_validation(own, law_id, family)
+    finally:
+        own.dispose()
+
+
+def _run(spec, progress, store=None, validated: bool = True) -> RunResult:
     from ..pipeline import gauge_factor
     t_start = time.perf_counter()
     timings: dict[str, float] = {}
@@ -155,7 +183,7 @@ def _run(spec, progress) -> RunResult:
     R, sigma = geo.radius, mat.sigma
     net, facts, scene = network_of_spec(geo)
     timings["geometry"] = time.perf_counter() - t_start
-    law = resolve_law(spec.solver.link_law)
+    law = resolve_law(spec.solver.link_law, store)
     rho, gamma_s = float(spec.mesh.neck_fillet), 0.0
     lams = [1.0 + (ld.lambda_max - 1.0) * i / ld.steps for i in range(1, ld.steps + 1)]
     if ld.lambda_max == 1.0:
@@ -189,6 +217,11 @@ def _run(spec, progress) -> RunResult:
     G, fit = gauge_factor([s.lam for s in steps], [s.dR for s in steps])
     dR_max = steps[-1].dR if steps else 0.0
     est, method, detail = _error_estimate(net, law, lams, sols, rho, gamma_s)
+    validation = _validation(law.law_id, geo.family, store) if validated else None
+    errors, est, method, detail = _errors(
+        validation, law, geo.family, ld.lambda_max,
+        {"omega0": omega0 / (sigma * R), "dR_at_lambda_max": dR_max if steps else None,
+         "gauge_factor": G}, (est, method, detail), int(facts.get("placed", net.n_placed)))
     t0 = time.perf_counter()
     if scene is not None and scene.path is not None:
         p = scene.path
@@ -217,6 +250,17 @@ def _run(spec, progress) -> RunResult:
     if fixed_rho is not None and abs(fixed_rho - rho) > 1e-12:
         warnings.append(f"the link law was calibrated with neck rims ρ = {fixed_rho:g} R; this "
                         f"scene has mesh.neck_fillet = {rho:g} R")
+    head = errors.get("dR_at_lambda_max", {})
+    if head.get("method") == "validated_discrepancy":
+        if head["extrapolated"]:
+            warnings.append(f"λ_max = {ld.lambda_max:g} lies beyond the validated stretches of "
+                            "the link law: the error estimate is extrapolated in proportion to "
+                            "λ − 1")
+        if not head["inside_validated_droplets"]:
+            lo, hi = head["validated_droplets"]
+            warnings.append(f"this scene has {head['n_droplets']} droplets, the link law's "
+                            f"validation {lo}–{hi}: its error estimate is carried over, not "
+                            "measured")
     if facts.get("links_outside_calibration"):
         warnings.append(f"{facts['links_outside_calibration']} of {len(net.links)} links lie "
                         "outside the calibrated range of the link law and were evaluated at its "
@@ -231,7 +275,45 @@ def _run(spec, progress) -> RunResult:
         dofs={"network": net.n}, timings=timings, wall_time_s=timings["total"],
         versions=_versions(), solver_options=_options(spec, law, sols[0].method),
         memory_peak_mb=_memory(), checks={"network": facts}, error_estimate=est,
-        error_method=method, error_detail=detail, warnings=warnings)
+        error_method=method, error_detail=detail, errors=errors, warnings=warnings)
+
+
+def _errors(validation, law, family, lam_max, values, own, n_droplets):
+    """The record's per-quantity ``errors`` and its headline estimate (ΔΩ/Ω0 at λ_max): from
+    the law's validation on ``family`` where one is stored (the law's own estimate ``own`` is
+    kept where larger, and in the detail), else the law's own estimate of ΔΩ/Ω0 only, the other
+    quantities without a number and the reason."""
+    from .validate import model_error
+    est, method, detail = own
+    if validation is not None:
+        fit = {"dR_at_lambda_max": est if method == "law_fit_propagation" else None}
+        errors = model_error(validation, lam_max, values, fit, n_droplets)
+        head = errors.get("dR_at_lambda_max")
+        if head is not None:
+            detail = {"quantity": "dR_at_lambda_max", "method": head["method"],
+                      "validation_id": head["validation_id"], "n_runs": head["n_runs"],
+                      "bias": head["bias"], "worst": head["worst"],
+                      "extrapolated": head["extrapolated"],
+                      "inside_validated_droplets": head["inside_validated_droplets"],
+                      "covers": "the difference from the finite elements measured on "
+                                f"{head['n_runs']} {family} scenes (lmee network validate)",
+                      "law_own": {"error": est, "method": method, **(detail or {})}}
+            return errors, head["error"], head["method"], detail
+        return errors, est, method, detail
+    why = (f"no stored validation of link law {law.law_id} on {family} scenes "
+           "(lmee network validate)")
+    errors = {}
+    for q, v in values.items():
+        if v is None or not math.isfinite(v):
+            continue
+        own_q = q == "dR_at_lambda_max" and est is not None
+        errors[q] = {"value": v, "error": est if own_q else None,
+                     "method": method if own_q else None, "order": None, "limit": None,
+                     "uncertainty": None, "nested": False,
+                     "reason": (detail or {}).get("covers") if own_q else why}
+    if detail is not None:
+        detail = {**detail, "validation": why}
+    return errors, est, method, detail
 
 
 def _tellegen_gauge(net, law, sol, rho, gamma_s, h: float = 1e-6) -> float:

@@ -176,3 +176,22 @@ class LinkLawRecord(Base):
     held_back_max: Mapped[float | None] = mapped_column(Float)
     law: Mapped[dict[str, Any]] = mapped_column(JSON)             # LinkLaw.to_dict()
     created_at: Mapped[float] = mapped_column(Float)
+
+
+class LawValidationRecord(Base):
+    """A link law's measured discrepancy from the finite elements on one family of scenes
+    (``lmee network validate``): the network model run on the scenes of finished
+    finite-element runs, compared run by run. A network run with that law on a scene of that
+    family takes its error estimate from the newest such row
+    (:func:`lmee_hpc.network.validate.model_error`). ``validation_id`` is the content hash of
+    ``stats`` and the compared runs. Added by revision 0004."""
+
+    __tablename__ = "law_validations"
+    validation_id: Mapped[str] = mapped_column(String(40), primary_key=True)
+    law_id: Mapped[str] = mapped_column(String(40), index=True)   # "affine" or a link_laws id
+    family: Mapped[str] = mapped_column(String(32))
+    n_runs: Mapped[int] = mapped_column(Integer)                  # finite-element runs compared
+    jobs: Mapped[list[str]] = mapped_column(JSON)                 # their job ids
+    code_version: Mapped[str] = mapped_column(String(40))
+    stats: Mapped[dict[str, Any]] = mapped_column(JSON)           # validate.summarise()
+    created_at: Mapped[float] = mapped_column(Float)
