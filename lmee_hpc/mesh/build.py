@@ -176,7 +176,8 @@ def _mesh_sizes(gmsh, opts: MeshOptions, interface_surfaces: list[int], rings):
 
 
 def _build_model(gmsh, scene: Scene, opts: MeshOptions, lo, hi, rings: list, stages: dict,
-                 info: dict, centre_planes: bool = False) -> tuple[dict, list[int]]:
+                 info: dict, centre_planes: bool = False, surface_algorithm: int = 6
+                 ) -> tuple[dict, list[int]]:
     """Build and mesh the CAD model on this rank; returns (volumes, LM cluster tags).
 
     ``rings`` (the planned rims, one per link) is updated in place where OCC needed a smaller ρ.
@@ -285,7 +286,7 @@ def _build_model(gmsh, scene: Scene, opts: MeshOptions, lo, hi, rings: list, sta
     _mesh_sizes(gmsh, opts, interface, rings)
     t3 = time.perf_counter()
     stages["checks"] = t3 - t2
-    gmsh.option.setNumber("Mesh.Algorithm", 6)
+    gmsh.option.setNumber("Mesh.Algorithm", surface_algorithm)
     gmsh.option.setNumber("Mesh.Algorithm3D", 1)
     gmsh.option.setNumber("Mesh.ElementOrder", 1 if opts.refine else opts.order)
     gmsh.option.setNumber("Mesh.Optimize", 1)
@@ -300,6 +301,53 @@ def _build_model(gmsh, scene: Scene, opts: MeshOptions, lo, hi, rings: list, sta
             "rims_occ_allowance": v_allow,
             "elastomer_cad": sum(mass[t] for t in el_vols)}
     return vols, [T.LM_BASE + c for c in range(len(lm_vols))]
+
+
+#: Surface algorithms (gmsh's numbers) tried in turn: Frontal-Delaunay, then Delaunay and
+#: MeshAdapt, where the tetrahedral step finds the surface mesh self-intersecting.
+SURFACE_ALGORITHMS = (6, 5, 1)
+
+
+def _build_with_retries(gmsh, scene, opts, lo, hi, rings, stages, info, mirror, restart):
+    """:func:`_build_model`, built once more from the start for two known failures
+    (``restart()`` gives a fresh gmsh session: after a failed ``generate`` gmsh meshes nothing
+    more in the same session, not even a new model):
+
+    * the LM volume check of a mirrored scene fails: a rotated sphere may put a pole or its
+      seam on a mirror plane, which the clip then cuts through (two nearly coincident droplets,
+      pair k = 0.3, θ = 30° and 90°, came out 5e-5 off the analytic union); built again with the
+      mirror planes counted in the choice of sphere frames (``info["frame_retry"]``);
+    * the tetrahedral step refuses the surface mesh ("Invalid boundary mesh (overlapping
+      facets)": Frontal-Delaunay left two facets of nearby surfaces crossing where a rim meets a
+      sphere at a small angle; sawtooth k = 1.874, θ = 62.1°): built again with the next
+      algorithm of :data:`SURFACE_ALGORITHMS` (``info["surface_algorithm"]``).
+
+    Scenes that mesh at the first try are built exactly as before."""
+    centre_planes, algorithms = False, list(SURFACE_ALGORITHMS)
+    while True:
+        try:
+            return _build_model(gmsh, scene, opts, lo, hi, rings, stages, info,
+                                centre_planes=centre_planes, surface_algorithm=algorithms[0])
+        except MeshFailed as exc:
+            check = exc.context.get("check")
+            if check == "LM volume" and mirror and not centre_planes:
+                log.info("mesh: %s; building again with the mirror planes in the choice "
+                         "of sphere frames", exc.message)
+                centre_planes = True
+                retry = {"frame_retry": 1}
+            elif (check == "generate" and "boundary mesh" in exc.message
+                  and len(algorithms) > 1):
+                algorithms.pop(0)
+                log.info("mesh: %s; building again with surface algorithm %d", exc.message,
+                         algorithms[0])
+                retry = {"surface_algorithm": algorithms[0]}
+            else:
+                raise
+        kept = {k: info[k] for k in ("frame_retry", "surface_algorithm") if k in info}
+        restart()
+        stages.clear()
+        info.clear()
+        info.update(kept, **retry)
 
 
 def plan_scene_rims(scene: Scene, opts: MeshOptions) -> list:
@@ -331,32 +379,23 @@ def build_mesh(scene: Scene, opts: MeshOptions, comm: MPI.Comm = MPI.COMM_WORLD)
     vols, lm_tags, stages, info, rings = {}, [], {}, {}, []
     # gmsh installs a SIGINT handler unless told not to; workers own their signals.
     kwargs = {"interruptible": False} if _gmsh_accepts_interruptible(gmsh) else {}
-    gmsh.initialize(**kwargs)
-    gmsh.option.setNumber("General.Terminal", 0)
-    gmsh.model.add("scene")
+
+    def start() -> None:
+        gmsh.initialize(**kwargs)
+        gmsh.option.setNumber("General.Terminal", 0)
+        gmsh.model.add("scene")
+
+    def restart() -> None:
+        gmsh.finalize()
+        start()
+
+    start()
     try:
         if comm.rank == 0:
             try:
                 rings = plan_scene_rims(scene, opts)
-                try:
-                    vols, lm_tags = _build_model(gmsh, scene, opts, lo, hi, rings, stages, info)
-                except MeshFailed as exc:
-                    if exc.context.get("check") != "LM volume" or not mirror:
-                        raise
-                    # A rotated sphere may put a pole or its seam on a mirror plane, which the
-                    # clip then cuts through: two nearly coincident droplets (pair, k = 0.3,
-                    # θ = 30° and 90°) came out 5e-5 off the analytic union, with the mirror
-                    # plane z = 0 counted in the choice of frames exactly.
-                    log.info("mesh: %s; building again with the mirror planes in the choice "
-                             "of sphere frames", exc.message)
-                    gmsh.clear()
-                    gmsh.model.add("scene")
-                    rings = plan_scene_rims(scene, opts)
-                    stages.clear()
-                    info.clear()
-                    info["frame_retry"] = 1
-                    vols, lm_tags = _build_model(gmsh, scene, opts, lo, hi, rings, stages, info,
-                                                 centre_planes=True)
+                vols, lm_tags = _build_with_retries(gmsh, scene, opts, lo, hi, rings, stages,
+                                                    info, mirror, restart)
             except MeshFailed as exc:
                 err = exc
             except Exception as exc:  # OCC boolean failures surface as generic exceptions

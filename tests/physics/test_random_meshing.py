@@ -109,6 +109,70 @@ def test_a_clip_through_a_rotated_pole_is_built_again_with_the_mirror_plane_in_t
     assert abs(v["lm_cad"] - v["lm_exact"]) < 1e-6 * v["lm_exact"]
 
 
+def test_a_surface_mesh_that_the_tetrahedra_refuse_is_made_again_with_another_algorithm():
+    """Sawtooth k = 1.87436, θ = 62.0644°, n = 4, h = 0.4 R with rims (a point of the
+    sawtooth-g1 optimisation): Frontal-Delaunay left two facets crossing where a rim meets its
+    sphere ("Invalid boundary mesh (overlapping facets)"), and the scene failed MESH_FAILED.
+    With gmsh 4.8 (Debian 12) Delaunay fails the same way and MeshAdapt meshes it; the model is
+    built again in a fresh gmsh session each time (in the failed one gmsh meshes nothing more).
+    Another gmsh may mesh it at the first try: then nothing is retried."""
+    from lmee_hpc.geometry import build_scene
+    from lmee_hpc.mesh import build_mesh
+    from lmee_hpc.mesh.build import SURFACE_ALGORITHMS
+    from lmee_hpc.spec import SceneSpec
+
+    spec = SceneSpec.model_validate({"geometry": {"family": "sawtooth", "k": 1.87436,
+                                                  "theta": 62.0644, "n": 4, "a_min": 0.3},
+                                     "mesh": {"h": 0.4, "neck_fillet": 0.15},
+                                     "loading": {"lambda_max": 1.1, "steps": 1}})
+    ms = build_mesh(build_scene(spec.geometry), spec.mesh, MPI.COMM_WORLD)
+    assert ms.info.get("surface_algorithm", SURFACE_ALGORITHMS[0]) in SURFACE_ALGORITHMS
+    v = ms.volumes
+    assert abs(v["lm_cad"] - v["lm_exact"]) < 1e-5 * v["lm_exact"]
+    assert ms.mesh.topology.index_map(3).size_global > 0
+
+
+def test_the_retries_of_the_mesher_and_what_they_record(monkeypatch):
+    """The retry sequence itself, with the CAD step replaced: a refused surface mesh moves on
+    through :data:`SURFACE_ALGORITHMS` in a fresh session each time and records the one that
+    worked; any other failure, or the last algorithm's, is MESH_FAILED at once."""
+    import lmee_hpc.mesh.build as build
+    from lmee_hpc.errors import MeshFailed
+
+    calls, restarts = [], []
+
+    def fake(fail_with):
+        def model(gmsh, scene, opts, lo, hi, rings, stages, info, centre_planes=False,
+                  surface_algorithm=6):
+            calls.append((surface_algorithm, centre_planes))
+            info["seen"] = len(calls)
+            if fail_with:
+                raise MeshFailed(fail_with.pop(0), check="generate")
+            return {"ok": 1}, [100]
+        return model
+
+    refused = "gmsh could not mesh the scene: Invalid boundary mesh (overlapping facets)"
+    monkeypatch.setattr(build, "_build_model", fake([refused, refused]))
+    info = {}
+    out = build._build_with_retries(None, None, None, None, None, [], {}, info, (),
+                                    lambda: restarts.append(1))
+    assert out == ({"ok": 1}, [100])
+    assert calls == [(6, False), (5, False), (1, False)] and len(restarts) == 2
+    assert info == {"seen": 3, "surface_algorithm": 1}
+
+    calls.clear()
+    monkeypatch.setattr(build, "_build_model", fake([refused] * 3))
+    with pytest.raises(MeshFailed, match="overlapping facets"):
+        build._build_with_retries(None, None, None, None, None, [], {}, {}, (), lambda: None)
+    assert [c[0] for c in calls] == list(build.SURFACE_ALGORITHMS)
+
+    calls.clear()
+    monkeypatch.setattr(build, "_build_model", fake(["gmsh could not mesh the scene: other"]))
+    with pytest.raises(MeshFailed, match="other"):
+        build._build_with_retries(None, None, None, None, None, [], {}, {}, (), lambda: None)
+    assert len(calls) == 1
+
+
 def test_fuse_with_a_separate_droplet_in_the_batch_counts_it_once():
     """gmsh 4.8 returns a solid the fuse leaves unchanged twice; the fuser keeps one."""
     from lmee_hpc.geometry.volume import union_volume
