@@ -153,6 +153,11 @@ def solve_scene(spec: SceneSpec, scene, comm: MPI.Comm = MPI.COMM_WORLD, progres
                          plane_strain=spec.loading.mode == "plane_strain")
     reference = {"reaction": 0.0}
     warnings: list[str] = []
+    if mech is not None and mech.cavity:
+        # where the LM mesh cannot follow (also while the necks relax under surface tension),
+        # the electrostatics is remeshed; not with fields or bounds, which need the LM map
+        mech.lm_remesh = (sol.lm_remesh and not scene.terminals
+                          and not spec.outputs.resistance_bounds and not spec.outputs.fields)
     if mech is not None and mech.capillarity is not None:
         from .physics.capillarity import settle
         try:
@@ -177,13 +182,21 @@ def solve_scene(spec: SceneSpec, scene, comm: MPI.Comm = MPI.COMM_WORLD, progres
                 "λ = 1): it is an equilibrium a real sample would leave"
                 + ("; with the necks held by the pre-load, material.capillary_reference: "
                    "relaxed lets them reshape" if mat.capillary_reference == "preloaded" else ""))
+    # the reference state at λ = 1 (u = 0, or the state settled under surface tension)
+    reference_state = mech.w.x.array.copy() if mech is not None else None
     es = Electrostatics(ms, mech, degree=sol.electro_degree, rtol=sol.electro_rtol,
                         timings=timings, terminals=scene.terminals, solver=sol.electrostatics)
+    remeshed, switch = None, None
+    if mech is not None and mech.lm_detached:
+        # the necks relaxed under surface tension further than the LM mesh could follow:
+        # the electrostatics of every state, the reference included, is remeshed
+        remeshed, switch = _remesh_from_reference(es, sol.electro_degree, timings)
+        warnings.append(_remesh_warning(switch))
     dual = None
     if spec.outputs.resistance_bounds:
         from .physics.dual import DualBound
         dual = DualBound(es, degree=sol.electro_degree, timings=timings)
-    omega0_hat = es.resistance() / factor
+    omega0_hat = (es.resistance() if remeshed is None else switch["omega0_remeshed"]) / factor
     omega0_up_hat = dual.upper_bound() / factor if dual is not None else None
     recorder = None
     if spec.outputs.fields:
@@ -192,11 +205,6 @@ def solve_scene(spec: SceneSpec, scene, comm: MPI.Comm = MPI.COMM_WORLD, progres
         recorder = FieldRecorder(ms, es, mech)
         recorder.record(1.0)
         timings["io"] = timings.get("io", 0.0) + time.perf_counter() - t0
-    if mech is not None and mech.cavity:
-        # (after the capillary reference state: its λ = 1 state is extended as always)
-        mech.lm_remesh = (sol.lm_remesh and not scene.terminals and dual is None
-                          and recorder is None)
-    remeshed, switch = None, None
     steps: list[StepRecord] = []
     lams = [1.0 + (ld.lambda_max - 1.0) * i / ld.steps for i in range(1, ld.steps + 1)]
     history = [1.0]
@@ -240,7 +248,7 @@ def solve_scene(spec: SceneSpec, scene, comm: MPI.Comm = MPI.COMM_WORLD, progres
             try:
                 if mech.lm_detached and remeshed is None:
                     remeshed, switch = _start_remesh(es, mech, sol.electro_degree, timings,
-                                                     omega0_hat * factor)
+                                                     omega0_hat * factor, reference_state)
                     warnings.append(_remesh_warning(switch))
                 if remeshed is None:
                     omega_hat = es.resistance() / factor
@@ -361,14 +369,16 @@ def solve_scene(spec: SceneSpec, scene, comm: MPI.Comm = MPI.COMM_WORLD, progres
     )
 
 
-def _start_remesh(es, mech, degree: int, timings: dict, omega0_es: float):
+def _start_remesh(es, mech, degree: int, timings: dict, omega0_es: float,
+                  reference_state: np.ndarray):
     """Switch the electrostatics to fresh meshes of the deformed liquid metal (collective).
 
     Called at the first reported step after the extension of the LM mesh failed
     (:meth:`~lmee_hpc.physics.mechanics.Mechanics.detach_lm`). The remeshed discretisation
-    solves the reference state too, and later steps report Ω/Ω0 of that discretisation, so the
-    two meshes' different discretisation errors do not enter ΔΩ/Ω0. At the last state with a
-    sound extension both discretisations are solved: the difference of their ΔΩ/Ω0 there is
+    solves the reference state (``reference_state``: the mixed state at λ = 1, u = 0 or the one
+    settled under surface tension) too, and later steps report Ω/Ω0 of that discretisation, so
+    the two meshes' different discretisation errors do not enter ΔΩ/Ω0. At the last state with
+    a sound extension both discretisations are solved: the difference of their ΔΩ/Ω0 there is
     recorded (``dR_difference``) as a measure of what the switch changes."""
     from .physics.remesh import RemeshedElectrostatics
 
@@ -384,7 +394,7 @@ def _start_remesh(es, mech, degree: int, timings: dict, omega0_es: float):
         at(state)
         omega_ext = es.resistance()
         omega_new = remeshed.resistance()
-        at(np.zeros_like(current))
+        at(reference_state)
         omega0_new = remeshed.resistance()
     finally:
         at(current)
@@ -395,7 +405,25 @@ def _start_remesh(es, mech, degree: int, timings: dict, omega0_es: float):
         "dR_at_switch": float(omega_ext / omega0_es - 1.0)}
 
 
+def _remesh_from_reference(es, degree: int, timings: dict):
+    """The remeshed electrostatics from the reference state on (collective): the LM mesh
+    could not follow the necks while they relaxed under surface tension at λ = 1, so no state
+    of the run has a sound extension to compare with (``dR_difference`` is None)."""
+    from .physics.remesh import RemeshedElectrostatics
+
+    remeshed = RemeshedElectrostatics(es, degree=degree, timings=timings)
+    omega0 = remeshed.resistance()
+    return remeshed, {"from_lambda": 1.0, "omega0_remeshed": float(omega0),
+                      "omega0_ratio": None, "dR_difference": None, "dR_at_switch": 0.0,
+                      "during": "the reference state under surface tension"}
+
+
 def _remesh_warning(switch: dict) -> str:
+    if switch.get("during"):
+        return ("the liquid-metal mesh could not follow the necks while they relaxed under "
+                "surface tension at λ = 1 (the mechanics converged): the electrostatics of "
+                "every state, the reference included, is solved on fresh meshes of the deformed "
+                "liquid metal (checks.lm_remesh)")
     return (f"the liquid-metal mesh could not follow its boundary beyond λ = "
             f"{switch['from_lambda']:.6g} (the mechanics converged): the electrostatics of the "
             "later steps is solved on fresh meshes of the deformed liquid metal, with its own "

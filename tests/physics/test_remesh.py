@@ -80,6 +80,54 @@ def test_run_switches_to_remeshing_where_the_extension_fails(monkeypatch):
     assert "lm_remesh" not in ref.checks
 
 
+#: A chain with a relaxed surface tension γ_s/(μR) = 1 (R = 10 µm, μ = 100 kPa, γ_s = 1 N/m): the
+#: necks fill in at λ = 1, so the settled reference differs from the as-built shape (its Ω0 is
+#: lower by several per cent at this mesh).
+RELAXED = {"material": {"mu": 1.0e5, "surface_tension": 1.0, "capillary_reference": "relaxed"}}
+
+
+def test_a_remeshed_run_with_surface_tension_measures_from_the_settled_reference(monkeypatch):
+    """The remeshed discretisation's Ω0 is that of the reference state at λ = 1, which under
+    surface tension is the settled state, not the as-built shape (u = 0, as it was taken):
+    with the extension failing beyond λ = 1.15, ΔΩ/Ω0 agrees with the run that never
+    remeshes within the remeshed curve's discretisation error (5·10⁻³, above)."""
+    s = spec({**CHAIN, "radius": 1.0e-5}, lambda_max=1.3, steps=3, h=0.6, **RELAXED)
+    ref = run_scene(s)
+    _failing_extension(monkeypatch, 1.15)
+    run = run_scene(s)
+    assert run.checks["lm_remesh"]["from_lambda"] == pytest.approx(1.1)
+    for a, b in zip(ref.steps, run.steps):
+        assert b.stress == pytest.approx(a.stress, rel=1e-7)
+        assert abs(b.dR - a.dR) < 5e-3
+
+
+def test_necks_that_relax_further_than_the_mesh_can_follow_are_remeshed_from_the_reference(
+        monkeypatch):
+    """Where the LM mesh cannot follow the necks while they relax under surface tension at
+    λ = 1 (here: every extension after the first fails), the run no longer fails: every state,
+    the reference included, is solved on fresh meshes of the deformed liquid metal, the
+    mechanics is that of the run without the failure, and Ω0 and ΔΩ/Ω0 agree with it within the
+    remeshed discretisation's error at h = 0.6 R (Ω0 5·10⁻³ relative, from the λ = 1 comparison
+    above; ΔΩ/Ω0 5·10⁻³)."""
+    s = spec({**CHAIN, "radius": 1.0e-5}, lambda_max=1.2, steps=2, h=0.6, **RELAXED)
+    ref = run_scene(s)
+    orig, calls = Mechanics.extend, []
+
+    def extend(self):
+        calls.append(1)
+        return orig(self) if len(calls) == 1 else False
+
+    monkeypatch.setattr(Mechanics, "extend", extend)
+    run = run_scene(s)
+    sw = run.checks["lm_remesh"]
+    assert sw["from_lambda"] == 1.0 and sw["during"]
+    assert any("while they relaxed under surface tension" in w for w in run.warnings)
+    assert 0.0 < run.omega0 / ref.omega0 - 1.0 < 5e-3
+    for a, b in zip(ref.steps, run.steps):
+        assert b.stress == pytest.approx(a.stress, rel=1e-7)
+        assert abs(b.dR - a.dR) < 5e-3
+
+
 def test_a_fold_of_the_liquid_metal_map_alone_also_switches(monkeypatch):
     """A converged state whose only folded cells are the liquid metal's (the extension passed
     its own checks, but its map folds at a check point of the fold test) is not a failure of
