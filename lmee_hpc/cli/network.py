@@ -156,7 +156,10 @@ def validate(job: Annotated[list[str], typer.Option(
             if m["n"]:
                 d[label] = f.format(m["bias"], m["rms"], m["worst"])
         out.append(d)
-    cols = list(dict.fromkeys(k for d in out for k in d))
+    head = ["family", "law", "runs", "droplets", "validation_id"]
+    cols = head + [c for c in [f"dR({lam:g}) bias/rms/worst" for lam in LAMS]
+                   + ["Ω0 rel. bias/rms/worst", "G bias/rms/worst"]
+                   if any(c in d for d in out)]
     if fmt == "json":
         print_json({"summary": summary, "validation_ids": ids, "runs": rows})
     else:
