@@ -145,3 +145,25 @@ def test_validate_command_prints_and_stores(store):
     out = lmee("network", "show", "affine", "--db", store.url)
     assert out.returncode == 0, out.stderr
     assert vid in out.stdout and '"family": "linear"' in out.stdout
+
+
+def test_network_and_fem_agree_on_a_new_random_cluster_within_the_validation_error():
+    """A small random cluster that is not in the validation ensemble (φ = 0.3, seed 18 of the
+    `network-validation-random` box, 9 droplets): the affine network's ΔΩ/Ω0 at λ = 1.1 lies
+    within the worst difference that ensemble measured there, 0.082 (docs/network.md, 17
+    clusters, same mesh h = 0.6 R; bias −0.051, RMS 0.054), and below the finite elements',
+    as on all 17. Measured: FEM 0.1632, network 0.1325 (difference 0.031)."""
+    from lmee_hpc.pipeline import run_scene
+
+    geo = {"family": "random", "Lx": 5.0, "Ly": 4.0, "Lz": 4.0, "margin": 1.0, "a_min": 0.3,
+           "phi": 0.3, "seed": 18}
+    out = {}
+    for model in ("network", "fem"):
+        spec = RunSpec.model_validate({"geometry": geo,
+                                       "loading": {"lambda_max": 1.1, "steps": 1},
+                                       "mesh": {"h": 0.6, "h_far": 1.5},
+                                       "solver": {"mechanics": "direct", "model": model}})
+        out[model] = run_scene(spec)
+    fem, net = out["fem"].steps[-1].dR, out["network"].steps[-1].dR
+    assert out["fem"].n_droplets == out["network"].n_droplets == 9
+    assert 0.0 < fem - net < 0.082
