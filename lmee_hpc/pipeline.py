@@ -164,6 +164,7 @@ def solve_scene(spec: SceneSpec, scene, comm: MPI.Comm = MPI.COMM_WORLD, progres
             reference = settle(mech, check=_ticker(progress, comm, 0, ld.steps, 1.0))
         except LmeeError as exc:
             mech.destroy()
+            _locate_fold(exc, scene)
             if mat.capillary_reference == "preloaded":
                 exc.message += (f": necks held by the dead pre-load are unstable at "
                                 f"γ_s/(μR) = {tension:.3g} once it is not small against their "

@@ -413,7 +413,8 @@ def settle(mech, check=None) -> dict:
                 continue
             growth = growth ** 0.5
             if growth < SETTLE_MIN_GROWTH:
-                _settle_failed(out, done * cap.cap.tension)
+                mech.restore()  # the last converged state: where is it squeezed most?
+                _settle_failed(out, done * cap.cap.tension, mech.fold_site())
             fraction = min(1.0, done * growth)
     finally:
         mech.timings["settle"] = mech.timings.get("settle", 0.0) + time.perf_counter() - t0
@@ -421,16 +422,26 @@ def settle(mech, check=None) -> dict:
             "lm_pressure": [c["pressure"] for c in mech.lm_state()]}
 
 
-def _settle_failed(out, reached: float):
+def _settle_failed(out, reached: float, site: dict | None = None):
+    """Raise the classified failure of the reference state. ``site``: the most compressed
+    cell of the last converged state of the continuation (:meth:`Mechanics.fold_site`), said
+    in the message and kept as ``fold_site`` (the pipeline adds the nearest neck)."""
     where = (f"λ = 1, surface tension γ_s/(μR) = {reached:.3g} reached" if reached > 0
              else "λ = 1")
+    extra, context = "", {}
+    if site is not None and site.get("at") is not None:
+        at = ", ".join(f"{c + 0.0:.3f}" for c in site["at"])
+        extra = (f"; in the last converged state the most compressed cell, det F = "
+                 f"{site['det_f']:.3g}, is in the {site['phase']} at ({at}) R of the reference")
+        context["fold_site"] = site
     if out.reason == "linear_solver":
         raise LinearSolverFailed(f"the linear solver failed on the reference state under "
-                                 f"surface tension ({where})", lam=1.0)
+                                 f"surface tension ({where}){extra}", lam=1.0, **context)
     if out.converged:
         raise ElementInverted(f"det F ≤ 0 in the reference state under surface tension "
-                              f"({where})", lam=1.0)
+                              f"({where}){extra}", lam=1.0, **context)
     last = ("a non-finite residual" if out.reason == "nan"
             else f"{out.reason}, residual {out.residual:.3g}")
     raise NewtonDiverged(f"the reference state under surface tension did not converge "
-                         f"({where}; last step: {last})", lam=1.0, reason=out.reason)
+                         f"({where}; last step: {last}){extra}", lam=1.0, reason=out.reason,
+                         **context)

@@ -327,3 +327,23 @@ def test_sharp_rims_under_tension_are_a_warning():
     assert [n["rho"] for n in r.neck_rims] == [0.0]
     assert any("sharp neck rim" in w and "mesh.neck_fillet" in w for w in r.warnings), r.warnings
     assert all(math.isfinite(s.dR) for s in r.steps)
+
+
+def test_a_reference_that_does_not_settle_says_where_it_is_squeezed():
+    """The failure of the reference state under surface tension names the most compressed cell
+    of the last converged state of the continuation (measured on the paper's γ = 0.68 horseshoe
+    at γ_s/(μR) = 10, relaxed: det F = 0.125 in the elastomer 0.11 R from the neck circle of
+    droplets 0 and 1, where the continuation stopped at 1.13) and keeps it as ``fold_site``."""
+    from types import SimpleNamespace
+
+    from lmee_hpc.errors import NewtonDiverged
+    from lmee_hpc.physics.capillarity import _settle_failed
+
+    out = SimpleNamespace(reason="nan", converged=False, residual=float("nan"))
+    site = {"det_f": 0.125, "at": [0.569, -0.079, 0.453], "phase": "elastomer"}
+    with pytest.raises(NewtonDiverged) as err:
+        _settle_failed(out, 1.13, site)
+    msg = err.value.message
+    assert "γ_s/(μR) = 1.13 reached" in msg and "a non-finite residual" in msg
+    assert "det F = 0.125, is in the elastomer at (0.569, -0.079, 0.453) R" in msg
+    assert err.value.context["fold_site"] is site
