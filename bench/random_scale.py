@@ -45,7 +45,11 @@ def spec_data(args) -> dict:
             "loading": {"lambda_max": args.lambda_max, "steps": args.steps},
             "mesh": {"h": args.h, "h_far": args.h_far,
                      **({} if getattr(args, "neck_fillet", None) is None
-                        else {"neck_fillet": args.neck_fillet})},
+                        else {"neck_fillet": args.neck_fillet}),
+                     **({} if getattr(args, "feature_size", None) is None
+                        else {"feature_size": args.feature_size}),
+                     **({} if getattr(args, "rim_size", None) is None
+                        else {"rim_size": args.rim_size})},
             "solver": {"mechanics": args.mechanics, "electro_degree": args.degree,
                        "timeout_s": None}}
 
@@ -167,6 +171,7 @@ def iterations(args) -> int:
                 n = mech.ksp.getIterationNumber()
                 its.append(n if reason > 0 else f"{n} (failed, reason {reason})")
             row = dict(L=L, droplets=scene.n_droplets, rims=rounded, meeting=meeting,
+                       features=ms.info.get("small_features"),
                        dofs=mech.dofs, kept=mech.linear.is_u.getSize() + mech.linear.is_p.getSize(),
                        variant=name, its=its, setup_s=t_setup, solve_s=sum(secs), mesh_s=t_mesh)
             print("  raw:", json.dumps(row), flush=True)
@@ -294,6 +299,10 @@ def main(argv=None) -> int:
                     help=f"preconditioner variants of --iterations: {', '.join(VARIANTS)}")
     ap.add_argument("--neck-fillet", type=float, default=None, help="rim radius ρ (R); "
                     "default: the scene default, 0.15 R")
+    ap.add_argument("--feature-size", type=float, default=None, help="mesh.feature_size: "
+                    "cells at sub-cell CAD features, fraction of h (default: none)")
+    ap.add_argument("--rim-size", type=float, default=None, help="mesh.rim_size: largest "
+                    "cell on a rim, multiple of its ρ (default: none)")
     args = ap.parse_args(argv)
     if args.child:
         return child(args)

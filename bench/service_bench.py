@@ -1,4 +1,4 @@
-"""Cost of the job service itself, on SQLite (issue 3, "Speed").
+"""Cost of the job service itself, on SQLite.
 
     .venv/bin/python bench/service_bench.py            # service costs only
     .venv/bin/python bench/service_bench.py --real     # plus the smallest real pipeline run

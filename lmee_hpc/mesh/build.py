@@ -63,7 +63,8 @@ class MeshedScene:
         rims: the :class:`~lmee_hpc.geometry.rims.Ring` of every neck, in the order of
             ``scene.links`` (ρ = 0 where the neck is sharp).
         info: ``rotated_spheres`` (spheres turned away from gmsh's default orientation),
-            ``fuse_retries`` (fuses redone part by part), ``lm_volumes``, ``mesh_nodes``.
+            ``fuse_retries`` (fuses redone part by part), ``lm_volumes``, ``mesh_nodes``;
+            ``small_features`` (short curves and small faces refined) with ``feature_size``.
     """
 
     mesh: object
@@ -127,6 +128,39 @@ def _remove_free_entities(gmsh) -> None:
             gmsh.model.occ.synchronize()
 
 
+def small_features(gmsh, interface_surfaces: list[int], h: float) -> tuple[list[int], list[int]]:
+    """The interface's CAD curves shorter than h/2 and surfaces of area below (h/2)² (gmsh
+    tags): the slivers' seeds where rims meet a third droplet. Degenerate curves (the spheres'
+    poles, of length 0) are not features."""
+    occ = gmsh.model.occ
+    small_s = [s for s in interface_surfaces if occ.getMass(2, s) < (0.5 * h) ** 2]
+    curves = set()
+    for s in interface_surfaces:
+        curves.update(abs(c) for _, c in gmsh.model.getBoundary([(2, s)], oriented=False))
+    small_c = sorted(c for c in curves if 1e-9 < occ.getMass(1, c) < 0.5 * h)
+    return small_c, small_s
+
+
+def _feature_fields(gmsh, opts: MeshOptions, interface_surfaces: list[int]) -> list[int]:
+    """Threshold fields of size ``feature_size``·h at the small features, graded to h at 2 h."""
+    curves, surfaces = small_features(gmsh, interface_surfaces, opts.h)
+    if not curves and not surfaces:
+        return []
+    f = gmsh.model.mesh.field
+    dist = f.add("Distance")
+    if curves:
+        f.setNumbers(dist, "EdgesList", curves)
+    if surfaces:
+        f.setNumbers(dist, "FacesList", surfaces)
+    thr = f.add("Threshold")
+    f.setNumber(thr, "InField", dist)
+    f.setNumber(thr, "SizeMin", opts.feature_size * opts.h)
+    f.setNumber(thr, "SizeMax", opts.h_far)
+    f.setNumber(thr, "DistMin", 0.5 * opts.feature_size * opts.h)
+    f.setNumber(thr, "DistMax", 2.0 * opts.h)
+    return [thr]
+
+
 def _mesh_sizes(gmsh, opts: MeshOptions, interface_surfaces: list[int], rings):
     """Size field: h at LM surfaces growing to h_far, finer balls at every neck (and its rim)."""
     f = gmsh.model.mesh.field
@@ -163,6 +197,8 @@ def _mesh_sizes(gmsh, opts: MeshOptions, interface_surfaces: list[int], rings):
         f.setNumber(ball, "YCenter", float(c[1]))
         f.setNumber(ball, "ZCenter", float(c[2]))
         fields.append(ball)
+    if opts.feature_size is not None and interface_surfaces:
+        fields += _feature_fields(gmsh, opts, interface_surfaces)
     if not fields:
         const = f.add("MathEval")
         f.setString(const, "F", repr(float(opts.h_far)))
@@ -283,6 +319,9 @@ def _build_model(gmsh, scene: Scene, opts: MeshOptions, lo, hi, rings: list, sta
         gmsh.model.addPhysicalGroup(2, surfs, tag)
 
     info["lm_volumes"] = len(lm_vols)
+    if opts.feature_size is not None:
+        c, f = small_features(gmsh, interface, opts.h)
+        info["small_features"] = {"curves": len(c), "surfaces": len(f)}
     _mesh_sizes(gmsh, opts, interface, rings)
     t3 = time.perf_counter()
     stages["checks"] = t3 - t2

@@ -385,6 +385,14 @@ class MeshOptions(Strict):
                     "1.0). A rim coarser than its ρ cannot take its refined nodes: moving them "
                     "onto the rim would fold cells, so its geometry would not converge with the "
                     "levels. Nested studies set it on every level")
+    feature_size: float | None = Field(
+        None, gt=0, le=1,
+        description="element size at sub-cell CAD features, as a fraction of h (default: none). "
+                    "Where rims meet a third droplet, the booleans leave faces and edges far "
+                    "smaller than h; meshed at h they become sliver cells, which slow the "
+                    "iterative mechanics solver's multigrid. With this set, every liquid-metal "
+                    "edge shorter than h/2 and face smaller than (h/2)² gets cells of this "
+                    "fraction of h, graded back to h within 2 h")
 
     @property
     def h_effective(self) -> float:
@@ -408,6 +416,8 @@ class MeshOptions(Strict):
                 d.pop("refine")
             if d.get("rim_size") is None:
                 d.pop("rim_size", None)
+            if d.get("feature_size") is None:
+                d.pop("feature_size", None)
         return d
 
 

@@ -54,7 +54,7 @@ ROW_KEYS = (["run_id", "job_id", "job", "family", "params", "state", "attempts",
 DEFAULT_TABLE_COLUMNS = ["run_id", "job", "family", "params", "state", "gauge_factor", "gamma",
                          "dR_at_lambda_max", "error_estimate", "error_method", "wall_time_s"]
 
-#: Quantities of ``lmee query --stats`` (issue 4: G, γ_path, τ and ΔΩ/Ω0 at λ_max, plus Ω0).
+#: Quantities of ``lmee query --stats``: G, γ_path, τ and ΔΩ/Ω0 at λ_max, plus Ω0.
 STAT_COLUMNS_DEFAULT = ["gauge_factor", "gamma_path", "tortuosity", "dR_at_lambda_max", "omega0"]
 
 

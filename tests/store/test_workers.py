@@ -88,8 +88,11 @@ def test_sigterm_releases_the_run_at_once(db_url, tmp_path):
     time.sleep(0.3)
     t0 = time.time()
     w.send_signal(signal.SIGTERM)
-    w.wait(timeout=10)
-    assert time.time() - t0 < 3.0
+    w.wait(timeout=25)
+    # "At once" means well inside the 30 s lease, which a worker that only stopped heartbeating
+    # would make the next claimant wait for; the bound is not a timing of the shutdown (a loaded
+    # 2-core machine took 3.1 s for it, with Python's and the database driver's teardown).
+    assert time.time() - t0 < 15.0
     assert w.returncode == 143
     run = _run(st)
     assert run.state == "QUEUED" and run.attempts == 0  # lease of 30 s not waited for
