@@ -124,7 +124,9 @@ def test_300_spheres_fast():
     c, r = rng.uniform(0, 9, (300, 3)), np.ones(300)
     t0 = time.perf_counter()
     union_volume(c, r, [0, 0, 0], [9, 9, 9])
-    assert time.perf_counter() - t0 < 2.0
+    # A guard against an algorithm of the wrong order (inclusion–exclusion over 300 spheres
+    # would not finish), not a timing: 0.64 s measured on a quiet core, 10 s allowed for load.
+    assert time.perf_counter() - t0 < 10.0
 
 
 @pytest.mark.parametrize("theta", [10.0, 20.0, 25.0, 30.0, 34.0])

@@ -48,7 +48,7 @@ def test_max_runs(store):
 
 def test_cancel_stops_a_running_run(store, monkeypatch):
     monkeypatch.setenv("LMEE_STANDIN_SLEEP", "0.2")
-    job = _submit(store, steps=20, n=1)
+    job = _submit(store, steps=60, n=1)  # 60 steps of 0.2 s: the run alone would take 12 s
 
     def cancel_soon():
         time.sleep(0.8)
@@ -58,7 +58,9 @@ def test_cancel_stops_a_running_run(store, monkeypatch):
     t0 = time.time()
     s = run_worker(store=store, pipeline=standin.run_scene, idle_exit=True, lease_s=0.6,
                    rich=False, poll_s=0.05, install_signals=False)
-    assert time.time() - t0 < 3.0           # not the 4 s the run would take
+    # Stopped after the cancel at 0.8 s, not at the run's end (12 s); the margin is for a loaded
+    # machine (3.05 s measured under two test suites), not a timing of the cancel.
+    assert time.time() - t0 < 8.0
     assert (s.done, s.lost) == (0, 1)
     with store.read() as ses:
         (run,) = ses.scalars(select(Run))
