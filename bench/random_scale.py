@@ -44,12 +44,9 @@ def spec_data(args) -> dict:
                          "margin": args.margin},
             "loading": {"lambda_max": args.lambda_max, "steps": args.steps},
             "mesh": {"h": args.h, "h_far": args.h_far,
-                     **({} if getattr(args, "neck_fillet", None) is None
-                        else {"neck_fillet": args.neck_fillet}),
-                     **({} if getattr(args, "feature_size", None) is None
-                        else {"feature_size": args.feature_size}),
-                     **({} if getattr(args, "rim_size", None) is None
-                        else {"rim_size": args.rim_size})},
+                     **{name: getattr(args, name) for name in ("neck_fillet", "feature_size",
+                                                                "rim_size")
+                        if getattr(args, name, None) is not None}},
             "solver": {"mechanics": args.mechanics, "electro_degree": args.degree,
                        "timeout_s": None}}
 

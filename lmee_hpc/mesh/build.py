@@ -141,9 +141,8 @@ def small_features(gmsh, interface_surfaces: list[int], h: float) -> tuple[list[
     return small_c, small_s
 
 
-def _feature_fields(gmsh, opts: MeshOptions, interface_surfaces: list[int]) -> list[int]:
+def _feature_fields(gmsh, opts: MeshOptions, curves: list[int], surfaces: list[int]) -> list[int]:
     """Threshold fields of size ``feature_size``·h at the small features, graded to h at 2 h."""
-    curves, surfaces = small_features(gmsh, interface_surfaces, opts.h)
     if not curves and not surfaces:
         return []
     f = gmsh.model.mesh.field
@@ -161,8 +160,10 @@ def _feature_fields(gmsh, opts: MeshOptions, interface_surfaces: list[int]) -> l
     return [thr]
 
 
-def _mesh_sizes(gmsh, opts: MeshOptions, interface_surfaces: list[int], rings):
-    """Size field: h at LM surfaces growing to h_far, finer balls at every neck (and its rim)."""
+def _mesh_sizes(gmsh, opts: MeshOptions, interface_surfaces: list[int], rings) -> dict | None:
+    """Size field: h at LM surfaces growing to h_far, finer balls at every neck (and its rim),
+    and, with ``opts.feature_size``, finer cells at the small features, whose counts it returns
+    (None without the option)."""
     f = gmsh.model.mesh.field
     fields = []
     if interface_surfaces:
@@ -197,8 +198,11 @@ def _mesh_sizes(gmsh, opts: MeshOptions, interface_surfaces: list[int], rings):
         f.setNumber(ball, "YCenter", float(c[1]))
         f.setNumber(ball, "ZCenter", float(c[2]))
         fields.append(ball)
-    if opts.feature_size is not None and interface_surfaces:
-        fields += _feature_fields(gmsh, opts, interface_surfaces)
+    features = None
+    if opts.feature_size is not None:
+        curves, surfaces = small_features(gmsh, interface_surfaces, opts.h)
+        fields += _feature_fields(gmsh, opts, curves, surfaces)
+        features = {"curves": len(curves), "surfaces": len(surfaces)}
     if not fields:
         const = f.add("MathEval")
         f.setString(const, "F", repr(float(opts.h_far)))
@@ -209,6 +213,7 @@ def _mesh_sizes(gmsh, opts: MeshOptions, interface_surfaces: list[int], rings):
     for name in ("Mesh.MeshSizeExtendFromBoundary", "Mesh.MeshSizeFromPoints",
                  "Mesh.MeshSizeFromCurvature"):
         gmsh.option.setNumber(name, 0)
+    return features
 
 
 def _build_model(gmsh, scene: Scene, opts: MeshOptions, lo, hi, rings: list, stages: dict,
@@ -319,10 +324,9 @@ def _build_model(gmsh, scene: Scene, opts: MeshOptions, lo, hi, rings: list, sta
         gmsh.model.addPhysicalGroup(2, surfs, tag)
 
     info["lm_volumes"] = len(lm_vols)
-    if opts.feature_size is not None:
-        c, f = small_features(gmsh, interface, opts.h)
-        info["small_features"] = {"curves": len(c), "surfaces": len(f)}
-    _mesh_sizes(gmsh, opts, interface, rings)
+    features = _mesh_sizes(gmsh, opts, interface, rings)
+    if features is not None:
+        info["small_features"] = features
     t3 = time.perf_counter()
     stages["checks"] = t3 - t2
     gmsh.option.setNumber("Mesh.Algorithm", surface_algorithm)

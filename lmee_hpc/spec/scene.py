@@ -408,16 +408,16 @@ class MeshOptions(Strict):
 
     @model_serializer(mode="wrap")
     def _omit_no_refinement(self, handler):
-        # Left out at their defaults (no refinement, no rim cap), so the canonical JSON and the
-        # id of every run without them is what it was before the options existed.
+        # Left out at their defaults (no refinement, no rim cap, no feature cells), so the
+        # canonical JSON and the id of every run without them is what it was before the options
+        # existed.
         d = handler(self)
         if isinstance(d, dict):
             if d.get("refine") == 0:
                 d.pop("refine")
-            if d.get("rim_size") is None:
-                d.pop("rim_size", None)
-            if d.get("feature_size") is None:
-                d.pop("feature_size", None)
+            for name in ("rim_size", "feature_size"):
+                if d.get(name) is None:
+                    d.pop(name, None)
         return d
 
 
