@@ -11,8 +11,9 @@ both solvers leave those rows out of the system they solve; the cluster pressure
 eliminated outside, see :mod:`.mechanics`).
 
 ``direct``: MUMPS LDLᵀ of the whole (symmetric) matrix (METIS ordering, null-pivot detection).
-Robust on every scene; memory and time grow like n^{4/3}–n² in 3D, so it is the choice up to a
-few 10⁵ dofs.
+Robust on every scene; memory and time grow like n^{4/3}–n² in 3D, and yet on the measured
+random cubes it is about five times faster per load step than the Krylov solver wherever it
+fits in memory, so ``auto`` keeps it until it no longer fits (:func:`choose`).
 
 ``iterative``: FGMRES on the monolithic matrix, right-preconditioned by PETSc's Schur-complement
 field split (upper factorisation)
@@ -45,15 +46,50 @@ from petsc4py import PETSc
 
 from .. import compat
 
-#: "auto" switches to the iterative solver above this many mechanics dofs (MUMPS needs ~2–4 GB
-#: and minutes per factorisation beyond it on one node).
-AUTO_ITERATIVE_DOFS = 300_000
+#: Peak memory of a direct (MUMPS) run per mechanics dof per rank, bytes: measured on random
+#: cubes (φ = 0.35, h = 0.4 R, to λ = 1.2): 2238 MB at 182,543 dofs on 1 rank (12.3 kB/dof),
+#: 4347 MB at 363,776 (11.9 kB), 2717 MB per rank at 363,776 on 2 ranks (14.9 kB); rounded up.
+#: The whole process is counted (mesh, forms, extension, electrostatics), not only the factors.
+DIRECT_BYTES_PER_DOF = 16e3
+#: The dofs of those measurements: beyond them the factors' fill is taken to grow like n^{4/3}
+#: (nested dissection in 3-D), the bytes per dof like (n/DIRECT_MEASURED_DOFS)^{1/3}.
+DIRECT_MEASURED_DOFS = 400_000
+#: Share of the memory available to a rank that "auto" lets a direct solve plan on.
+AUTO_MEMORY_FRACTION = 0.5
 
 
-def choose(kind: str, n_dofs: int) -> str:
-    """Resolve ``solver.mechanics`` ("auto" | "direct" | "iterative") for a problem size."""
+def direct_bytes_per_rank(n_dofs: int, ranks: int) -> float:
+    """Planned peak bytes per rank of a direct (MUMPS) mechanics run of ``n_dofs`` dofs."""
+    growth = max(1.0, n_dofs / DIRECT_MEASURED_DOFS) ** (1.0 / 3.0)
+    return DIRECT_BYTES_PER_DOF * growth * n_dofs / ranks
+
+
+def available_bytes_per_rank(comm) -> float:
+    """Memory available to each rank: the node's available memory (``MemAvailable`` of
+    /proc/meminfo) over the ranks on that node, the least over all nodes (so every rank decides
+    alike); infinite where /proc/meminfo is not there."""
+    try:
+        with open("/proc/meminfo") as fh:
+            kb = next(int(ln.split()[1]) for ln in fh if ln.startswith("MemAvailable:"))
+        mine = kb * 1024.0
+    except (OSError, StopIteration, ValueError):
+        mine = float("inf")
+    node = comm.Split_type(MPI.COMM_TYPE_SHARED)
+    per_rank = mine / node.size
+    node.Free()
+    return comm.allreduce(per_rank, op=MPI.MIN)
+
+
+def choose(kind: str, n_dofs: int, ranks: int = 1, available: float = float("inf")) -> str:
+    """Resolve ``solver.mechanics`` ("auto" | "direct" | "iterative") for a problem size.
+
+    "auto" is MUMPS while its planned memory per rank (:func:`direct_bytes_per_rank`) fits
+    ``AUTO_MEMORY_FRACTION`` of the ``available`` bytes per rank, the Krylov solver beyond: on
+    the measured random cubes MUMPS is about five times faster per load step wherever it fits
+    (182,543 dofs, 1 rank: 19 s against 102 s)."""
     if kind == "auto":
-        return "iterative" if n_dofs > AUTO_ITERATIVE_DOFS else "direct"
+        fits = direct_bytes_per_rank(n_dofs, ranks) <= AUTO_MEMORY_FRACTION * available
+        return "direct" if fits else "iterative"
     if kind not in ("direct", "iterative"):
         raise ValueError(f"solver.mechanics must be auto, direct or iterative, got {kind!r}")
     return kind

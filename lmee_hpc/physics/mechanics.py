@@ -111,7 +111,8 @@ class Mechanics:
             estimated degree of these forms is far too high).
         rtol, atol, max_it: Newton controls (atol on the dimensionless residual norm).
         linear_solver: "direct" (MUMPS), "iterative" (FGMRES + Schur field split with GAMG) or
-            "auto" (iterative above :data:`.linear.AUTO_ITERATIVE_DOFS`); see :mod:`.linear`.
+            "auto" (MUMPS while its planned memory fits the ranks' available memory,
+            :func:`.linear.choose`); see :mod:`.linear`.
         krylov_rtol: relative tolerance of the iterative linear solves.
         timings: dict to which stage times are added.
         capillarity: interface tension and reference LM pressures
@@ -267,7 +268,9 @@ class Mechanics:
         self.dw = self.A.createVecRight()
         if self.cavity:
             self._setup_cavity(plain)
-        kind = linear.choose(linear_solver, self.dofs)
+        available = (linear.available_bytes_per_rank(self.comm) if linear_solver == "auto"
+                     else float("inf"))
+        kind = linear.choose(linear_solver, self.dofs, self.comm.size, available)
         owned = self.W.dofmap.index_map.size_local * self.W.dofmap.index_map_bs
         if kind == "direct":
             keep = None
@@ -296,6 +299,11 @@ class Mechanics:
                 keep = np.flatnonzero(~out)
             self.linear = linear.BlockKrylov(self.W, self.bcs, pressures, self.comm,
                                              options_prefix, rtol=krylov_rtol, keep=keep)
+        if linear_solver == "auto":  # why, in the record's solver options
+            self.linear.options["auto"] = (
+                f"{kind}: MUMPS planned at "
+                f"{linear.direct_bytes_per_rank(self.dofs, self.comm.size) / 1e9:.2f} GB per "
+                f"rank, {available / 1e9:.2f} GB available per rank")
         self.ksp = self.linear.ksp
         self.krylov_iterations = 0  # linear iterations of the iterative solver, cumulative
         #: the factors (and cavity solves) are those of the Jacobian at the accepted state, left

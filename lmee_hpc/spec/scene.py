@@ -424,7 +424,8 @@ class MeshOptions(Strict):
 class SolverOptions(Strict):
     mechanics: Literal["auto", "direct", "iterative"] = Field(
         "auto", description="linear solver of each Newton step: MUMPS LU, or Krylov with a block "
-                            "preconditioner; 'auto' picks by problem size")
+                            "preconditioner; 'auto' is MUMPS while its planned memory fits half of "
+                            "the memory available to each rank")
     newton_rtol: float = Field(1e-9, gt=0, lt=1, description="Newton relative residual tolerance")
     newton_atol: float = Field(1e-11, gt=0, lt=1,
                                description="Newton absolute residual tolerance, dimensionless "

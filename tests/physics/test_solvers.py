@@ -34,9 +34,19 @@ def test_iterative_matches_direct(lm_model):
     assert i.steps[-1].krylov_iterations > 0
 
 
-def test_auto_picks_by_size():
-    assert linear.choose("auto", 10_000) == "direct"
-    assert linear.choose("auto", linear.AUTO_ITERATIVE_DOFS + 1) == "iterative"
+def test_auto_picks_direct_while_it_fits():
+    gb = 1e9
+    # 364 k dofs: measured 4.3 GB on 1 rank; planned 16 kB per dof = 5.8 GB
+    assert linear.direct_bytes_per_rank(363_776, 1) == pytest.approx(5.82 * gb, rel=1e-3)
+    assert linear.choose("auto", 363_776, 1, available=22 * gb) == "direct"
+    assert linear.choose("auto", 363_776, 1, available=8 * gb) == "iterative"
+    # two ranks halve the plan; beyond the measured sizes the fill grows like n^{4/3}
+    assert linear.choose("auto", 363_776, 2, available=8 * gb) == "direct"
+    assert linear.direct_bytes_per_rank(3_200_000, 1) == pytest.approx(
+        2 * 8 * linear.direct_bytes_per_rank(400_000, 1), rel=1e-12)
+    assert linear.choose("auto", 12_000_000, 64, available=4 * gb) == "iterative"
+    assert linear.choose("auto", 10_000) == "direct"  # no limit known
+    assert linear.choose("iterative", 10) == "iterative"
     assert linear.choose("direct", 10 ** 9) == "direct"
     with pytest.raises(ValueError, match="solver.mechanics"):
         linear.choose("gmres", 10)
@@ -55,6 +65,7 @@ def test_electrostatics_direct_matches_iterative():
         results[kind] = run_scene(s)
     d, i = results["auto"], results["iterative"]
     assert d.solver_options["electrostatics"] == "mumps cholesky"
+    assert d.solver_options["auto"].startswith("direct: MUMPS planned at 0.")  # mechanics
     assert "electro_rtol" not in d.solver_options  # a tolerance the direct solve has not
     assert i.solver_options["electrostatics"] == "cg+boomeramg"
     assert d.omega0_dimless == pytest.approx(i.omega0_dimless, rel=1e-8)
