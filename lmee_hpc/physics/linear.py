@@ -50,6 +50,8 @@ from .. import compat
 #: cubes (φ = 0.35, h = 0.4 R, to λ = 1.2): 2238 MB at 182,543 dofs on 1 rank (12.3 kB/dof),
 #: 4347 MB at 363,776 (11.9 kB), 2717 MB per rank at 363,776 on 2 ranks (14.9 kB); rounded up.
 #: The whole process is counted (mesh, forms, extension, electrostatics), not only the factors.
+#: A run to λ = 1.5 whose liquid metal was remeshed peaked at 28 kB per dof per rank (417,390
+#: dofs, 2 ranks, 5.8 GB each): AUTO_MEMORY_FRACTION leaves room for that.
 DIRECT_BYTES_PER_DOF = 16e3
 #: The dofs of those measurements: beyond them the factors' fill is taken to grow like n^{4/3}
 #: (nested dissection in 3-D), the bytes per dof like (n/DIRECT_MEASURED_DOFS)^{1/3}.
