@@ -7,7 +7,7 @@
     .venv/bin/python bench/random_scale.py --mesh-only --ranks 1              # meshing alone
     mpirun -n 2 .venv/bin/python bench/random_scale.py --child ...            # one run, JSON line
     .venv/bin/python bench/random_scale.py --iterations 3.6,4,5,6.35,8 --h 0.5  # Krylov series
-    .venv/bin/python bench/random_scale.py --project A.log B.log …              # weak scaling, projection
+    .venv/bin/python bench/random_scale.py --project A.log B.log …  # weak scaling, projection
 
 Scene (default): penetrable monodisperse droplets in a cube L = 14 R at φ = 0.35, seed 0: 314
 placed, 225 on the current-carrying backbone (the default ``mechanics_droplets: backbone``),
@@ -206,7 +206,8 @@ def raw_runs(paths: list[str]) -> list[dict]:
     runs = []
     for path in paths:
         with open(path) as fh:
-            runs += [json.loads(ln.split("raw:", 1)[1]) for ln in fh if ln.lstrip().startswith("raw:")]
+            runs += [json.loads(ln.split("raw:", 1)[1]) for ln in fh
+                     if ln.lstrip().startswith("raw:")]
     return runs
 
 
@@ -239,10 +240,10 @@ def _power_fit(x, y):
 def fit(solved: list[dict], solver: str) -> dict | None:
     """The cost laws of one solver from the runs reduced by :func:`per_newton`: mechanics s per
     load step a·m^b, extension s per step ae·m^be and peak MB per rank am·m^bm through the
-    1-rank runs, the growth of that memory per doubling of the ranks, the efficiency of one doubling of the ranks (the 1-rank law over the
-    measured 2-rank cost at the dofs per rank of the 2-rank runs within the 1-rank runs' range),
-    Newton iterations per load step, and
-    the measured range of dofs per rank. None without two 1-rank runs and a 2-rank run."""
+    1-rank runs; the growth of that memory and the efficiency of one doubling of the ranks (the
+    1-rank law over the measured 2-rank value, at the dofs per rank of the 2-rank runs within the
+    1-rank runs' range); Newton iterations per load step; the 1-rank range of dofs per rank.
+    None without two 1-rank runs and a 2-rank run."""
     import numpy as np
 
     every = [r for r in solved if r["solver"] == solver]
@@ -310,14 +311,15 @@ def project(args) -> int:
     projected cluster runs built on it.
 
     Per solver, the 1-rank runs give the mechanics cost of a load step and the extension's as
-    power laws of the dofs per rank, s(m) = a·m^b; each 2-rank run, set against that law at its own dofs
-    per rank, gives the weak-scaling efficiency e = s₁(m)/s₂(m) of one doubling of the ranks. A
+    power laws of the dofs per rank, s(m) = a·m^b; each 2-rank run, set against that law at its
+    own dofs per rank, gives the weak-scaling efficiency e = s₁(m)/s₂(m) of one doubling. A
     target of n mechanics dofs is given P = 2^k ranks, the fewest whose dofs per rank are within
     the 1-rank runs' range and whose projected memory per rank (the same kind of law, with the
     measured growth from 1 to 2 ranks: compounded per doubling for MUMPS, whose fill grows with
     the whole problem, once for the Krylov solver) fits ``NODE_MB_PER_CORE``; where no such P
     exists it is the most ranks within the range, and the memory is marked "(over)": such a run
-    needs nodes with more memory per rank (fewer ranks per node) (:func:`fit`, :func:`plan`); its wall time is
+    needs nodes with more memory per rank, fewer ranks per node (:func:`fit`, :func:`plan`).
+    Its wall time is
 
         T = T_mesh + S·(s(n/P) + s_ext(n/P))/e^k,
 
@@ -344,7 +346,8 @@ def project(args) -> int:
     for r in sorted(solved, key=lambda r: (r["solver"] or "", r["per_rank"], r["ranks"])):
         print(f"| {r['solver']} | {r['ranks']} | {r['droplets']} | {r['dofs']:,} | "
               f"{r['per_rank']:,.0f} | {r['newton']} ({r['steps']}) | {r['krylov']:.0f} | "
-              f"{r['s_newton']:.2f} | {r['s_step']:.1f} | {r['s_extension']:.1f} | {r['mb']:,.0f} |")
+              f"{r['s_newton']:.2f} | {r['s_step']:.1f} | {r['s_extension']:.1f} | "
+              f"{r['mb']:,.0f} |")
     if args.figure:
         weak_figure(solved, args.figure)
         print(f"\nfigure: {args.figure}")
@@ -360,8 +363,8 @@ def project(args) -> int:
         if model is None:
             print(f"{solver}: needs two 1-rank runs and a 2-rank run to project; skipped")
             continue
-        print(f"{solver}: mechanics s per load step = {model['a']:.3g}·m^{model['b']:.2f}, extension s per "
-              f"step = {model['ae']:.3g}·m^{model['be']:.2f}, peak MB per rank = "
+        print(f"{solver}: mechanics s per load step = {model['a']:.3g}·m^{model['b']:.2f}, "
+              f"extension s per step = {model['ae']:.3g}·m^{model['be']:.2f}, peak MB per rank = "
               f"{model['am']:.3g}·m^{model['bm']:.2f} × {model['grow']:.2f} per doubling "
               f"(m: dofs per rank, measured "
               f"{model['lo']:,.0f}–{model['hi']:,.0f}); weak-scaling efficiency per doubling "
@@ -377,8 +380,10 @@ def project(args) -> int:
         print("|---|---|---|---|---|---|---|---|---|---|" + ("---|" if flat else ""))
         for droplets, n in targets:
             p = plan(model, n, ref)
-            print(f"| {droplets} backbone droplets | {n:,.0f} | {p['ranks']} | {p['per_rank']:,.0f} "
-                  f"| {p['mb']:,.0f}{'' if p['fits'] else ' (over)'} | {p['mesh_mb']:,.0f} | {p['mesh_h']:.2f} | "
+            over = "" if p["fits"] else " (over)"
+            print(f"| {droplets} backbone droplets | {n:,.0f} | {p['ranks']} | "
+                  f"{p['per_rank']:,.0f} | {p['mb']:,.0f}{over} | {p['mesh_mb']:,.0f} | "
+                  f"{p['mesh_h']:.2f} | "
                   f"{p['mechanics_h']:.2f} | {p['wall_h']:.2f} | {p['core_h']:,.0f} |"
                   + (f" {p['wall_h_flat']:.2f} |" if flat else ""))
         print()
